@@ -1,0 +1,5 @@
+"""``python -m tenscli`` runs the command line."""
+
+from tenscli.cli import main
+
+main()

@@ -1,0 +1,159 @@
+"""HDF5 artifacts: one file per stage, written atomically, self-describing.
+
+Layout common to every artifact (see README, "Artifacts")::
+
+    /                    attrs: format="tenscli", stage, schema_version,
+                         tenscli_version, input_path, input_sha256,
+                         structure (the validated structure as JSON),
+                         upstream (JSON list of upstream artifacts' stage/sha256)
+    /<group>/<dataset>   attrs: unit (SI, "1" for dimensionless), description
+
+Numbers are stored as float64, node and element numbers 1-based (as in the
+structure file, for MATLAB users) with attribute ``numbering = "1-based"``.
+No timestamps are stored, so the same input gives the same file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tenscli import __version__
+from tenscli.errors import ArtifactError
+
+SCHEMA_VERSION = 1
+FORMAT = "tenscli"
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """One HDF5 dataset with its unit and meaning."""
+
+    data: Any
+    unit: str
+    description: str
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where an artifact comes from."""
+
+    input_path: str
+    input_sha256: str
+    structure_json: str
+    upstream: tuple[dict[str, str], ...] = ()
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def write_artifact(
+    path: str | Path,
+    *,
+    stage: str,
+    provenance: Provenance,
+    datasets: dict[str, Dataset],
+    attrs: dict[str, Any] | None = None,
+) -> None:
+    """Write an artifact atomically: a temporary file beside ``path``, then ``os.replace``."""
+    import h5py
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with h5py.File(tmp, "w", track_order=True) as f:
+            f.attrs["format"] = FORMAT
+            f.attrs["stage"] = stage
+            f.attrs["schema_version"] = SCHEMA_VERSION
+            f.attrs["tenscli_version"] = __version__
+            f.attrs["input_path"] = provenance.input_path
+            f.attrs["input_sha256"] = provenance.input_sha256
+            f.attrs["structure"] = provenance.structure_json
+            f.attrs["upstream"] = json.dumps(list(provenance.upstream))
+            for key, value in (attrs or {}).items():
+                f.attrs[key] = value
+            for name, ds in datasets.items():
+                data = np.asarray(ds.data)
+                if data.dtype.kind == "U":
+                    data = data.astype(h5py.string_dtype())
+                dset = f.create_dataset(name, data=data, track_times=False)
+                dset.attrs["unit"] = ds.unit
+                dset.attrs["description"] = ds.description
+                for key, value in ds.attrs.items():
+                    dset.attrs[key] = value
+            f.flush()
+            os.fsync(f.id.get_vfd_handle())
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ArtifactError(f"{path}: cannot write artifact: {exc.strerror or exc}") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+@dataclass(frozen=True)
+class Artifact:
+    """An artifact read back: root attributes and every dataset as a numpy array."""
+
+    path: str
+    stage: str
+    attrs: dict[str, Any]
+    data: dict[str, np.ndarray]
+    units: dict[str, str]
+
+    @property
+    def structure_json(self) -> str:
+        return self.attrs["structure"]
+
+    def provenance_entry(self) -> dict[str, str]:
+        """How a downstream artifact names this one."""
+        return {"stage": self.stage, "path": self.path, "sha256": file_sha256(self.path)}
+
+
+def read_artifact(path: str | Path, stage: str | None = None) -> Artifact:
+    """Read a tenscli artifact; raise :class:`ArtifactError` if it is not one, or not of ``stage``."""
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"{path}: no such artifact file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise ArtifactError(f"{path}: not an HDF5 file") from None
+    with f:
+        if f.attrs.get("format") != FORMAT:
+            raise ArtifactError(f"{path}: not a tenscli artifact (no format='tenscli' attribute)")
+        found = str(f.attrs.get("stage"))
+        if stage is not None and found != stage:
+            raise ArtifactError(f"{path}: a '{found}' artifact, but a '{stage}' artifact is needed here")
+        version = int(f.attrs.get("schema_version", -1))
+        if version != SCHEMA_VERSION:
+            raise ArtifactError(f"{path}: artifact schema version {version}, this tenscli reads {SCHEMA_VERSION}")
+        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+        data, units = {}, {}
+
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                value = obj[()]
+                if obj.dtype.kind == "O":
+                    value = np.array([v.decode() if isinstance(v, bytes) else v for v in np.atleast_1d(value)])
+                data[name] = value
+                units[name] = str(obj.attrs.get("unit", ""))
+
+        f.visititems(visit)
+    return Artifact(path=str(path), stage=found, attrs=attrs, data=data, units=units)

@@ -1,0 +1,110 @@
+"""Kinematics of Section 2.2: topology matrices, element vectors and lengths,
+and the maps between nodal positions p and generalised coordinates q.
+
+Nodal positions are handled as an array ``P`` of shape ``(n_nodes, dim)``; the
+thesis's stacked vector is ``p = P.reshape(-1)`` (node-major:
+``[p_1x, p_1y, (p_1z), p_2x, ...]``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def incidence_matrix(pairs: np.ndarray, n_nodes: int) -> np.ndarray:
+    """Node-level topology matrix: row e has -1 at its start node, +1 at its end node.
+
+    The thesis's C of Eq. (2.3) is ``np.kron(incidence_matrix(...), np.eye(dim))``.
+    Shape ``(n_elements, n_nodes)``.
+    """
+    pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+    C = np.zeros((pairs.shape[0], n_nodes))
+    rows = np.arange(pairs.shape[0])
+    C[rows, pairs[:, 0]] = -1.0
+    C[rows, pairs[:, 1]] = 1.0
+    return C
+
+
+def topology_matrix(pairs: np.ndarray, n_nodes: int, dim: int) -> np.ndarray:
+    """The topology matrix C of Eq. (2.3), blocks of +-I_dim. Shape ``(n_elements dim, n_nodes dim)``."""
+    return np.kron(incidence_matrix(pairs, n_nodes), np.eye(dim))
+
+
+def element_vectors(P: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """Element vectors t_i = p_end - p_start, Eq. (2.3). Shape ``(n_elements, dim)``."""
+    pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+    return P[pairs[:, 1]] - P[pairs[:, 0]]
+
+
+def element_lengths(P: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """Element lengths ||t_i||, Eq. (2.4)-(2.5). Shape ``(n_elements,)``."""
+    return np.linalg.norm(element_vectors(P, pairs), axis=1)
+
+
+def length_jacobian(P: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """dL/dp of Eq. (3.4)-(3.5): row i is t_i^T C_i / L_i. Shape ``(n_elements, n_nodes dim)``."""
+    pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+    n, dim = P.shape
+    t = element_vectors(P, pairs)
+    u = t / np.linalg.norm(t, axis=1, keepdims=True)
+    J = np.zeros((pairs.shape[0], n, dim))
+    rows = np.arange(pairs.shape[0])
+    J[rows, pairs[:, 0]] = -u
+    J[rows, pairs[:, 1]] = u
+    return J.reshape(pairs.shape[0], n * dim)
+
+
+def generalized_from_nodal(P: np.ndarray, bars: np.ndarray) -> np.ndarray:
+    """q = f_qp(p): centres of mass and orientations of the bars.
+
+    2-D, Eq. (2.1): rows ``[q_x, q_y, phi]`` with ``phi = atan2(t_y, t_x)``.
+    (Eq. (2.1) prints ``asin((p_yi - p_yj)/L_b)``, whose sign contradicts
+    Eq. (2.2); atan2 is consistent with Eq. (2.2) and covers every orientation,
+    not only -pi/2 <= phi <= pi/2.)
+
+    3-D, Eq. (2.6) and (2.8): rows ``[q_x, q_y, q_z, e0, e1, e2, e3]`` with
+    ``theta = atan2(t_y, t_x)`` and ``varphi = asin(-t_z / L_b)``; atan2 again
+    extends Eq. (2.6) to bars pointing in -x. A vertical bar has no theta; 0 is used.
+    Shape ``(n_b, 3)`` in 2-D, ``(n_b, 7)`` in 3-D.
+    """
+    bars = np.asarray(bars, dtype=int).reshape(-1, 2)
+    t = element_vectors(P, bars)
+    r = 0.5 * (P[bars[:, 0]] + P[bars[:, 1]])
+    L = np.linalg.norm(t, axis=1)
+    if P.shape[1] == 2:
+        return np.column_stack([r, np.arctan2(t[:, 1], t[:, 0])])
+    horizontal = np.hypot(t[:, 0], t[:, 1])
+    theta = np.where(horizontal > 1e-14 * L, np.arctan2(t[:, 1], t[:, 0]), 0.0)
+    varphi = np.arcsin(np.clip(-t[:, 2] / L, -1.0, 1.0))
+    ch, sh = np.cos(theta / 2), np.sin(theta / 2)
+    cv, sv = np.cos(varphi / 2), np.sin(varphi / 2)
+    e = np.column_stack([ch * cv, -sh * sv, ch * sv, sh * cv])  # Eq. (2.8)
+    return np.column_stack([r, e])
+
+
+def bar_directions_from_euler(e: np.ndarray) -> np.ndarray:
+    """Unit bar axis (the local x-axis) from Euler parameters, the bracket of Eq. (2.9).
+
+    ``e`` has shape ``(n_b, 4)``; returns ``(n_b, 3)``.
+    """
+    e0, e1, e2, e3 = e.T
+    return np.column_stack(
+        [e0**2 + e1**2 - e2**2 - e3**2, 2 * (e1 * e2 + e0 * e3), 2 * (e1 * e3 - e0 * e2)]
+    )
+
+
+def nodal_from_generalized(q: np.ndarray, bars: np.ndarray, bar_lengths: np.ndarray, n_nodes: int) -> np.ndarray:
+    """p = f_pq(q), Eq. (2.2) in 2-D and Eq. (2.9) in 3-D. Returns ``P (n_nodes, dim)``."""
+    bars = np.asarray(bars, dtype=int).reshape(-1, 2)
+    q = np.asarray(q, dtype=float)
+    if q.shape[1] == 3:
+        dim, r = 2, q[:, :2]
+        u = np.column_stack([np.cos(q[:, 2]), np.sin(q[:, 2])])
+    else:
+        dim, r = 3, q[:, :3]
+        u = bar_directions_from_euler(q[:, 3:7])
+    half = 0.5 * np.asarray(bar_lengths)[:, None] * u
+    P = np.full((n_nodes, dim), np.nan)
+    P[bars[:, 0]] = r - half
+    P[bars[:, 1]] = r + half
+    return P

@@ -1,0 +1,208 @@
+"""Reading a structure file: YAML -> validated :class:`StructureSpec`.
+
+Every problem becomes one :class:`StructureError` whose message names the
+file, the line where the YAML parser saw the offending entry, and the field in
+dotted form (``tendons[3].nodes``), e.g.::
+
+    thesis2d.yaml:31: tendons[3].nodes: node 13 is out of range (12 nodes)
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+import hashlib
+import types
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from tenscli.errors import StructureError
+from tenscli.model.spec import StructureSpec
+
+Loc = tuple[str | int, ...]
+
+
+@dataclass(frozen=True)
+class LoadedSpec:
+    """A validated structure file and where it came from."""
+
+    spec: StructureSpec
+    path: str
+    sha256: str
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A safe loader that rejects a key given twice in one mapping (PyYAML keeps the last silently)."""
+
+
+def _construct_unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: dict[Any, int] = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"key '{key}' given twice (first on line {seen[key] + 1})", key_node.start_mark
+            )
+        seen[key] = key_node.start_mark.line
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_unique_mapping)
+# YAML 1.1 (PyYAML) reads 2.07e11 or 1e-3 as strings; read them as floats, as YAML 1.2 does.
+_UniqueKeyLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+def format_loc(loc: Loc) -> str:
+    """``('tendons', 3, 'nodes')`` -> ``'tendons[3].nodes'`` (indices as in the file, 0-based lists)."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def _line_of(root: yaml.Node | None, loc: Loc) -> int | None:
+    """1-based line of the YAML node at ``loc`` (or of its deepest existing parent)."""
+    node, line = root, None
+    for part in loc:
+        if node is None:
+            break
+        line = node.start_mark.line + 1
+        child = None
+        if isinstance(node, yaml.MappingNode) and isinstance(part, str):
+            for key, value in node.value:
+                if isinstance(key, yaml.ScalarNode) and key.value == part:
+                    child = value
+                    line = key.start_mark.line + 1
+                    break
+        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int) and part < len(node.value):
+            child = node.value[part]
+        node = child
+    if node is not None:
+        line = node.start_mark.line + 1
+    return line
+
+
+def _model_at(loc: Loc) -> type[BaseModel] | None:
+    """The spec model that owns the mapping at ``loc``, for suggesting a misspelt key."""
+    annotation: Any = StructureSpec
+    for part in loc:
+        annotation = _unwrap(annotation, part)
+        if annotation is None:
+            return None
+    annotation = _unwrap(annotation, None)
+    return annotation if isinstance(annotation, type) and issubclass(annotation, BaseModel) else None
+
+
+def _unwrap(annotation: Any, part: str | int | None) -> Any:
+    """Step from ``annotation`` into field/item ``part`` (None: only strip Optional/Annotated)."""
+    while True:
+        origin = typing.get_origin(annotation)
+        if origin is typing.Annotated:
+            annotation = typing.get_args(annotation)[0]
+        elif origin in (typing.Union, types.UnionType):
+            candidates = [a for a in typing.get_args(annotation) if a is not type(None)]
+            annotation = candidates[0]
+        else:
+            break
+    if part is None:
+        return annotation
+    origin = typing.get_origin(annotation)
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel) and isinstance(part, str):
+        field = annotation.model_fields.get(part)
+        return field.annotation if field else None
+    if origin is list and isinstance(part, int):
+        return typing.get_args(annotation)[0]
+    if origin is dict and isinstance(part, str):
+        return typing.get_args(annotation)[1]
+    return None
+
+
+def _describe(error: dict[str, Any]) -> tuple[Loc, str]:
+    """A readable location and sentence for one pydantic error."""
+    loc: Loc = tuple(error["loc"])
+    kind = error["type"]
+    if kind == "extra_forbidden":
+        key = str(loc[-1])
+        model = _model_at(loc[:-1])
+        known = sorted(model.model_fields) if model else []
+        close = difflib.get_close_matches(key, known, n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else (f" (known keys: {', '.join(known)})" if known else "")
+        return loc, f"unknown key '{key}'{hint}"
+    if kind == "missing":
+        return loc, "required key is missing"
+    message = error["msg"]
+    if message.startswith("Value error, "):
+        message = message[len("Value error, ") :]
+    if "input" in error and kind not in ("missing",) and not isinstance(error["input"], (dict, list)):
+        message += f" (got {error['input']!r})"
+    return loc, message
+
+
+def _error(path: str, root: yaml.Node | None, loc: Loc, message: str) -> StructureError:
+    line = _line_of(root, loc) if loc else None
+    where = f"{path}:{line}" if line else path
+    field = format_loc(loc)
+    return StructureError(f"{where}: {field}: {message}" if field else f"{where}: {message}")
+
+
+def parse_structure_text(text: str, path: str = "<string>") -> StructureSpec:
+    """Parse and validate a structure file's text; raise :class:`StructureError` on any problem."""
+    from tenscli.model.structure import check_topology, TopologyProblem
+
+    try:
+        root = yaml.compose(text, Loader=_UniqueKeyLoader)
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else path
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise StructureError(f"{where}: YAML syntax error: {problem}") from None
+    if not isinstance(data, dict):
+        raise StructureError(f"{path}: expected a mapping of keys (name, dimension, nodes, ...) at the top level")
+    try:
+        spec = StructureSpec.model_validate(data)
+    except ValidationError as exc:
+        # A misspelt key also makes the right key "missing": report the misspelling first.
+        errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
+        loc, message = _describe(errors[0])
+        more = f" (+{len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})" if len(errors) > 1 else ""
+        raise _error(path, root, loc, message + more) from None
+    try:
+        check_topology(spec)
+    except TopologyProblem as exc:
+        raise _error(path, root, exc.loc, exc.message) from None
+    return spec
+
+
+def load_structure(path: str | Path) -> LoadedSpec:
+    """Read, hash and validate a structure file (Section 2.2 topology and geometry rules)."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise StructureError(f"{path}: cannot read structure file: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise StructureError(f"{path}: not a UTF-8 text file") from None
+    spec = parse_structure_text(text, str(path))
+    return LoadedSpec(spec=spec, path=str(path), sha256=hashlib.sha256(raw).hexdigest())

@@ -1,0 +1,186 @@
+"""The structure file format, validated with pydantic v2.
+
+This module only describes the *shape* of a structure file: types, units,
+signs and cross-field rules within one record. Rules that need the whole
+topology (node indices in range, Class 1, coincident nodes, ...) live in
+:func:`tenscli.model.structure.check_topology`, which reports the element or
+node involved.
+
+Every quantity is SI; each field's description states its unit, and the JSON
+Schema printed by ``tenscli schema`` carries those descriptions.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+
+Direction = Literal["x", "y", "z"]
+DIRECTIONS: tuple[str, ...] = ("x", "y", "z")
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+
+
+class _Strict(BaseModel):
+    """Base of every record: unknown keys are errors (STYLE.md habit 7)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Material(_Strict):
+    """An isotropic linear-elastic material (thesis Table A.1)."""
+
+    density: PositiveFloat = Field(description="Mass density rho [kg/m^3].")
+    youngs_modulus: PositiveFloat = Field(description="Young's modulus E [N/m^2].")
+    yield_stress: PositiveFloat = Field(description="Yield stress sigma_yield [N/m^2].")
+    damping: float = Field(
+        0.0,
+        ge=0,
+        description="Tendon damping coefficient d_damp of Eq. (2.15) [N s/m]; used for tendons only.",
+    )
+
+
+class BarSection(_Strict):
+    """A round tube (inner_radius 0 for a solid rod)."""
+
+    outer_radius: PositiveFloat = Field(description="Outer radius r_bout [m].")
+    inner_radius: float = Field(0.0, ge=0, description="Inner radius r_bin [m], below outer_radius.")
+
+    @model_validator(mode="after")
+    def _inner_below_outer(self) -> BarSection:
+        if self.inner_radius >= self.outer_radius:
+            raise ValueError(
+                f"inner_radius {self.inner_radius:g} m must be below outer_radius {self.outer_radius:g} m"
+            )
+        return self
+
+
+class TendonSection(_Strict):
+    """A solid round tendon."""
+
+    radius: PositiveFloat = Field(description="Tendon radius r_t [m].")
+
+
+def _pair_to_record(value: Any) -> Any:
+    """Accept the short form ``[i, j]`` for ``{nodes: [i, j]}``."""
+    if isinstance(value, (list, tuple)):
+        return {"nodes": value}
+    return value
+
+
+class ElementRecord(_Strict):
+    """One row of S_t or S_b: a node pair, optionally with its own material and section."""
+
+    nodes: tuple[int, int] = Field(description="Start and end node, 1-based (a row of S_t or S_b).")
+    material: str | None = Field(None, description="Name of an entry of `materials`; default from `defaults`.")
+    section: str | None = Field(
+        None, description="Name of an entry of `bar_sections` / `tendon_sections`; default from `defaults`."
+    )
+
+
+Element = Annotated[ElementRecord, BeforeValidator(_pair_to_record)]
+
+
+class Defaults(_Strict):
+    """Material and section used by elements that do not name their own."""
+
+    bar_material: str | None = Field(None, description="Default material of bars.")
+    bar_section: str | None = Field(None, description="Default entry of `bar_sections`.")
+    tendon_material: str | None = Field(None, description="Default material of tendons.")
+    tendon_section: str | None = Field(None, description="Default entry of `tendon_sections`.")
+
+
+class Support(_Strict):
+    """A joint to the fixed world: the listed directions of one node are fixed (Section 2.3.2, Eq. 3.16)."""
+
+    node: int = Field(description="Supported node, 1-based.")
+    fixed: list[Direction] = Field(min_length=1, description="Fixed global directions of the node, e.g. [x, y].")
+
+    @model_validator(mode="after")
+    def _unique_directions(self) -> Support:
+        if len(set(self.fixed)) != len(self.fixed):
+            raise ValueError(f"direction listed twice in {self.fixed}")
+        return self
+
+
+class Load(_Strict):
+    """An external nodal force, part of w in Eq. (2.14)."""
+
+    node: int = Field(description="Loaded node, 1-based.")
+    force: list[float] = Field(description="Force vector [N], one entry per dimension.")
+
+
+class MinTendonForce(_Strict):
+    """The integrity bound alpha of Eq. (2.45)/(2.59): give exactly one of the two."""
+
+    absolute: float | None = Field(None, gt=0, description="alpha [N], the same for every tendon.")
+    fraction_of_yield: float | None = Field(
+        None, gt=0, lt=1, description="alpha as a fraction of each tendon's yield force A_t sigma_yield [-]."
+    )
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> MinTendonForce:
+        if (self.absolute is None) == (self.fraction_of_yield is None):
+            raise ValueError("give exactly one of 'absolute' [N] or 'fraction_of_yield' [-]")
+        return self
+
+
+class SafetyFactors(_Strict):
+    """The factors kappa of Eq. (3.12)-(3.14), 0 < kappa <= 1."""
+
+    tendon_yield: float = Field(1.0, gt=0, le=1, description="kappa on tendon yield, Eq. (3.12) [-].")
+    bar_buckling: float = Field(1.0, gt=0, le=1, description="kappa on bar Euler buckling, Eq. (3.13) [-].")
+    bar_yield: float = Field(1.0, gt=0, le=1, description="kappa on bar compressive yield, Eq. (3.14) [-].")
+
+
+class Integrity(_Strict):
+    """Integrity and force-limit parameters (Sections 2.4 and 3.3)."""
+
+    min_tendon_force: MinTendonForce = Field(description="The minimum tendon force alpha.")
+    safety_factors: SafetyFactors = Field(default_factory=SafetyFactors, description="kappa factors.")
+
+
+class Checks(_Strict):
+    """Switches of the geometric checks."""
+
+    collision: bool | None = Field(
+        None,
+        description=(
+            "Check element collisions (Section 3.2). Default: on in 3-D, off in 2-D, where a planar "
+            "structure overlaps by construction (Section 5.1.1)."
+        ),
+    )
+
+
+class StructureSpec(_Strict):
+    """A Class 1 tensegrity structure: geometry, topology, materials, supports and loads."""
+
+    name: str = Field(description="Short name of the structure.")
+    description: str = Field("", description="Free text.")
+    dimension: Literal[2, 3] = Field(description="2 for a planar structure, 3 for a spatial one.")
+    nodes: list[list[float]] = Field(
+        min_length=2,
+        description="Node coordinates p_i [m], node i+1 on line i; [x, y] in 2-D (a third entry must be 0), [x, y, z] in 3-D.",
+    )
+    tendons: list[Element] = Field(description="Tendon connectivity S_t, rows [start, end], 1-based nodes.")
+    bars: list[Element] = Field(min_length=1, description="Bar connectivity S_b, rows [start, end], 1-based nodes.")
+    materials: dict[str, Material] = Field(min_length=1, description="Named materials.")
+    bar_sections: dict[str, BarSection] = Field(min_length=1, description="Named bar cross-sections.")
+    tendon_sections: dict[str, TendonSection] = Field(min_length=1, description="Named tendon cross-sections.")
+    defaults: Defaults = Field(default_factory=Defaults, description="Default material and section names.")
+    supports: list[Support] = Field(default_factory=list, description="Joints to the fixed world.")
+    gravity: list[float] | None = Field(
+        None, description="Gravity vector G [m/s^2], one entry per dimension; omitted means no gravity."
+    )
+    loads: list[Load] = Field(default_factory=list, description="External nodal loads w [N].")
+    integrity: Integrity = Field(description="Minimum tendon force and safety factors.")
+    checks: Checks = Field(default_factory=Checks, description="Switches of geometric checks.")
+
+
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema of the structure file format (for editor completion)."""
+    schema = StructureSpec.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "tenscli structure file"
+    return schema

@@ -1,0 +1,303 @@
+"""The numeric structure model built from a validated spec.
+
+:func:`check_topology` applies the whole-structure rules of a Class 1
+tensegrity structure (Section 2.2: 2 n_b nodes, each the end of exactly one
+bar); :class:`Structure` holds everything later stages need as plain arrays,
+with 0-based node numbers (1-based numbers exist only in files and reports).
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from tenscli.model.spec import DIRECTIONS, StructureSpec
+
+#: Two nodes closer than this fraction of the structure's size are coincident.
+COINCIDENT_RTOL = 1e-9
+
+
+class TopologyProblem(Exception):
+    """A whole-structure rule broken at ``loc`` (a spec location) -- turned into a StructureError by the loader."""
+
+    def __init__(self, loc: tuple, message: str):
+        super().__init__(message)
+        self.loc = loc
+        self.message = message
+
+
+def _element_label(kind: str, index: int, nodes: tuple[int, int]) -> str:
+    return f"{kind} {index + 1} (nodes {nodes[0]}-{nodes[1]})"
+
+
+def _pick(name: str | None, default: str | None, table: dict, what: str, loc: tuple, label: str) -> str:
+    """Resolve an element's material/section name against ``table`` and the default."""
+    chosen = name if name is not None else default
+    if chosen is None:
+        if len(table) == 1:
+            return next(iter(table))
+        raise TopologyProblem(loc, f"{label}: no {what} given and no default set (defaults.*_{what.split()[-1]})")
+    if chosen not in table:
+        close = difflib.get_close_matches(chosen, list(table), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(sorted(table))})"
+        field = "material" if what == "material" else "section"
+        where = loc + (field,) if name is not None else ("defaults",)
+        raise TopologyProblem(where, f"{label}: unknown {what} '{chosen}'{hint}")
+    return chosen
+
+
+def check_topology(spec: StructureSpec) -> None:
+    """Raise :class:`TopologyProblem` for the first broken whole-structure rule."""
+    dim = spec.dimension
+    n = len(spec.nodes)
+    for i, coords in enumerate(spec.nodes):
+        if dim == 2 and len(coords) == 3:
+            if coords[2] != 0.0:
+                raise TopologyProblem(("nodes", i), f"node {i + 1}: a 2-D structure needs z = 0, got z = {coords[2]:g}")
+        elif len(coords) != dim:
+            raise TopologyProblem(
+                ("nodes", i), f"node {i + 1}: expected {dim} coordinates for a {dim}-D structure, got {len(coords)}"
+            )
+    P = np.array([c[:dim] for c in spec.nodes], dtype=float)
+    if not np.all(np.isfinite(P)):
+        bad = int(np.argwhere(~np.isfinite(P))[0, 0])
+        raise TopologyProblem(("nodes", bad), f"node {bad + 1}: coordinates must be finite numbers")
+    size = float(np.max(np.ptp(P, axis=0))) or 1.0
+
+    seen: dict[frozenset, str] = {}
+    bar_of_node: dict[int, int] = {}
+    for key, kind, materials_default, section_default, sections in (
+        ("tendons", "tendon", spec.defaults.tendon_material, spec.defaults.tendon_section, spec.tendon_sections),
+        ("bars", "bar", spec.defaults.bar_material, spec.defaults.bar_section, spec.bar_sections),
+    ):
+        for k, element in enumerate(getattr(spec, key)):
+            a, b = element.nodes
+            label = _element_label(kind, k, (a, b))
+            loc = (key, k)
+            for node in (a, b):
+                if not 1 <= node <= n:
+                    raise TopologyProblem(loc + ("nodes",), f"{label}: node {node} is out of range; the structure has {n} nodes")
+            if a == b:
+                raise TopologyProblem(loc + ("nodes",), f"{label}: an element from node {a} to itself")
+            pair = frozenset((a, b))
+            if pair in seen:
+                raise TopologyProblem(loc + ("nodes",), f"{label}: duplicates {seen[pair]}")
+            seen[pair] = label
+            if np.linalg.norm(P[b - 1] - P[a - 1]) <= COINCIDENT_RTOL * size:
+                raise TopologyProblem(loc + ("nodes",), f"{label}: zero length (nodes {a} and {b} coincide)")
+            _pick(element.material, materials_default, spec.materials, "material", loc, label)
+            _pick(element.section, section_default, sections, f"{kind} section", loc, label)
+            if kind == "bar":
+                for node in (a, b):
+                    if node in bar_of_node:
+                        other = bar_of_node[node]
+                        raise TopologyProblem(
+                            loc + ("nodes",),
+                            f"{label}: node {node} is also on bar {other + 1}; bars may not share nodes "
+                            "in a Class 1 structure",
+                        )
+                    bar_of_node[node] = k
+    for i in range(n):
+        if i + 1 not in bar_of_node:
+            raise TopologyProblem(
+                ("nodes", i), f"node {i + 1} is on no bar; every node of a Class 1 structure is a bar end (Section 2.2.1)"
+            )
+    from scipy.spatial import cKDTree
+
+    close = sorted(cKDTree(P).query_pairs(COINCIDENT_RTOL * size))
+    if close:
+        i, j = close[0]
+        raise TopologyProblem(("nodes", j), f"nodes {i + 1} and {j + 1} coincide")
+
+    supported: set[int] = set()
+    for s, support in enumerate(spec.supports):
+        loc = ("supports", s)
+        if not 1 <= support.node <= n:
+            raise TopologyProblem(loc + ("node",), f"support of node {support.node}: node out of range; the structure has {n} nodes")
+        if support.node in supported:
+            raise TopologyProblem(loc + ("node",), f"node {support.node} has two support entries; list its directions in one")
+        supported.add(support.node)
+        for direction in support.fixed:
+            if DIRECTIONS.index(direction) >= dim:
+                raise TopologyProblem(loc + ("fixed",), f"support of node {support.node}: direction '{direction}' in a {dim}-D structure")
+    for j, load in enumerate(spec.loads):
+        loc = ("loads", j)
+        if not 1 <= load.node <= n:
+            raise TopologyProblem(loc + ("node",), f"load on node {load.node}: node out of range; the structure has {n} nodes")
+        if len(load.force) != dim:
+            raise TopologyProblem(loc + ("force",), f"load on node {load.node}: expected {dim} force components, got {len(load.force)}")
+    if spec.gravity is not None and len(spec.gravity) != dim:
+        raise TopologyProblem(("gravity",), f"expected {dim} components for a {dim}-D structure, got {len(spec.gravity)}")
+
+
+@dataclass(frozen=True, eq=False)
+class Structure:
+    """A validated structure as arrays (0-based nodes).
+
+    Shapes: ``nodes (n_nodes, dim)``, ``tendons (n_t, 2)``, ``bars (n_b, 2)``,
+    per-tendon arrays ``(n_t,)``, per-bar arrays ``(n_b,)``,
+    ``supported (n_nodes, dim)`` bool, ``loads (n_nodes, dim)``, ``gravity (dim,)``.
+    """
+
+    spec: StructureSpec
+    dim: int
+    nodes: np.ndarray
+    tendons: np.ndarray
+    bars: np.ndarray
+    tendon_youngs_modulus: np.ndarray
+    tendon_area: np.ndarray
+    tendon_radius: np.ndarray
+    tendon_yield_stress: np.ndarray
+    tendon_damping: np.ndarray
+    bar_youngs_modulus: np.ndarray
+    bar_density: np.ndarray
+    bar_area: np.ndarray
+    bar_second_moment: np.ndarray
+    bar_outer_radius: np.ndarray
+    bar_inner_radius: np.ndarray
+    bar_yield_stress: np.ndarray
+    supported: np.ndarray
+    loads: np.ndarray
+    gravity: np.ndarray
+    min_tendon_force: np.ndarray
+    kappa_tendon_yield: float
+    kappa_bar_buckling: float
+    kappa_bar_yield: float
+    collision_check: bool
+
+    @classmethod
+    def from_spec(cls, spec: StructureSpec) -> Structure:
+        """Build the arrays; ``spec`` must already have passed :func:`check_topology`."""
+        dim = spec.dimension
+        d = spec.defaults
+
+        def resolve(elements, material_default, section_default, sections, kind):
+            mats, secs = [], []
+            for k, e in enumerate(elements):
+                label = _element_label(kind, k, e.nodes)
+                mats.append(spec.materials[_pick(e.material, material_default, spec.materials, "material", (), label)])
+                secs.append(sections[_pick(e.section, section_default, sections, f"{kind} section", (), label)])
+            return mats, secs
+
+        t_mat, t_sec = resolve(spec.tendons, d.tendon_material, d.tendon_section, spec.tendon_sections, "tendon")
+        b_mat, b_sec = resolve(spec.bars, d.bar_material, d.bar_section, spec.bar_sections, "bar")
+        r_t = np.array([s.radius for s in t_sec], dtype=float)
+        r_o = np.array([s.outer_radius for s in b_sec], dtype=float)
+        r_i = np.array([s.inner_radius for s in b_sec], dtype=float)
+        supported = np.zeros((len(spec.nodes), dim), dtype=bool)
+        for s in spec.supports:
+            for direction in s.fixed:
+                supported[s.node - 1, DIRECTIONS.index(direction)] = True
+        loads = np.zeros((len(spec.nodes), dim))
+        for load in spec.loads:
+            loads[load.node - 1] += load.force
+        tendon_area = np.pi * r_t**2
+        tendon_yield_stress = np.array([m.yield_stress for m in t_mat], dtype=float)
+        mtf = spec.integrity.min_tendon_force
+        if mtf.absolute is not None:
+            alpha = np.full(len(spec.tendons), mtf.absolute)
+        else:
+            alpha = mtf.fraction_of_yield * tendon_area * tendon_yield_stress
+        collision = spec.checks.collision if spec.checks.collision is not None else dim == 3
+        sf = spec.integrity.safety_factors
+        return cls(
+            spec=spec,
+            dim=dim,
+            nodes=np.array([c[:dim] for c in spec.nodes], dtype=float),
+            tendons=np.array([e.nodes for e in spec.tendons], dtype=int).reshape(-1, 2) - 1,
+            bars=np.array([e.nodes for e in spec.bars], dtype=int).reshape(-1, 2) - 1,
+            tendon_youngs_modulus=np.array([m.youngs_modulus for m in t_mat], dtype=float),
+            tendon_area=tendon_area,
+            tendon_radius=r_t,
+            tendon_yield_stress=tendon_yield_stress,
+            tendon_damping=np.array([m.damping for m in t_mat], dtype=float),
+            bar_youngs_modulus=np.array([m.youngs_modulus for m in b_mat], dtype=float),
+            bar_density=np.array([m.density for m in b_mat], dtype=float),
+            bar_area=np.pi * (r_o**2 - r_i**2),
+            bar_second_moment=np.pi / 4 * (r_o**4 - r_i**4),
+            bar_outer_radius=r_o,
+            bar_inner_radius=r_i,
+            bar_yield_stress=np.array([m.yield_stress for m in b_mat], dtype=float),
+            supported=supported,
+            loads=loads,
+            gravity=np.zeros(dim) if spec.gravity is None else np.array(spec.gravity, dtype=float),
+            min_tendon_force=alpha,
+            kappa_tendon_yield=sf.tendon_yield,
+            kappa_bar_buckling=sf.bar_buckling,
+            kappa_bar_yield=sf.bar_yield,
+            collision_check=collision,
+        )
+
+    # -- sizes -----------------------------------------------------------------
+    @property
+    def n_nodes(self) -> int:
+        return self.nodes.shape[0]
+
+    @property
+    def n_tendons(self) -> int:
+        return self.tendons.shape[0]
+
+    @property
+    def n_bars(self) -> int:
+        return self.bars.shape[0]
+
+    @property
+    def elements(self) -> np.ndarray:
+        """All element node pairs, tendons first then bars, as in S = [S_t; S_b]. Shape (n_t + n_b, 2)."""
+        return np.vstack([self.tendons, self.bars])
+
+    @property
+    def element_radii(self) -> np.ndarray:
+        """Outer radius of every element [m], tendons first. Shape (n_t + n_b,)."""
+        return np.concatenate([self.tendon_radius, self.bar_outer_radius])
+
+    # -- derived physical properties ---------------------------------------------
+    @cached_property
+    def bar_lengths(self) -> np.ndarray:
+        """Bar lengths L_b of the shape in the file [m] (constant, Eq. 3.18). Shape (n_b,)."""
+        return np.linalg.norm(self.nodes[self.bars[:, 1]] - self.nodes[self.bars[:, 0]], axis=1)
+
+    @cached_property
+    def bar_masses(self) -> np.ndarray:
+        """Bar masses m = rho A_b L_b [kg] (uniform tubes, Section 2.1). Shape (n_b,)."""
+        return self.bar_density * self.bar_area * self.bar_lengths
+
+    @property
+    def tendon_yield_force(self) -> np.ndarray:
+        """F_max,yield = A_t sigma_yield, Eq. (3.12) [N]. Shape (n_t,)."""
+        return self.tendon_area * self.tendon_yield_stress
+
+    @cached_property
+    def bar_buckling_force(self) -> np.ndarray:
+        """Euler buckling force pi^2 E I / L_b^2 (magnitude of Eq. 3.13) [N], pinned-pinned bars. Shape (n_b,)."""
+        return np.pi**2 * self.bar_youngs_modulus * self.bar_second_moment / self.bar_lengths**2
+
+    @property
+    def bar_yield_force(self) -> np.ndarray:
+        """A_b sigma_yield (magnitude of Eq. 3.14) [N]. Shape (n_b,)."""
+        return self.bar_area * self.bar_yield_stress
+
+    @cached_property
+    def rigid_body_freedoms(self) -> int:
+        """Number of rigid-body motions the supports leave free (0 when the structure is held).
+
+        A rigid motion is v_i = v + omega x p_i; each fixed direction removes
+        one linear combination. In 2-D there are 3 motions, in 3-D 6.
+        """
+        P = self.nodes
+        n, dim = P.shape
+        if dim == 2:
+            basis = [np.tile([1.0, 0.0], (n, 1)), np.tile([0.0, 1.0], (n, 1)), np.column_stack([-P[:, 1], P[:, 0]])]
+        else:
+            basis = [np.tile(e, (n, 1)) for e in np.eye(3)] + [np.cross(e, P) for e in np.eye(3)]
+        M = np.column_stack([b[self.supported] for b in basis]) if self.supported.any() else np.zeros((0, len(basis)))
+        rank = np.linalg.matrix_rank(M) if M.size else 0
+        return len(basis) - int(rank)
+
+
+def describe_directions(mask: np.ndarray) -> list[str]:
+    """``supported`` mask -> ``['1x', '2x', '2y']`` (1-based nodes), for reports."""
+    return [f"{i + 1}{DIRECTIONS[d]}" for i, d in zip(*np.nonzero(mask))]

@@ -1,0 +1,50 @@
+"""Plain-text summaries printed by the commands (stdout)."""
+
+from __future__ import annotations
+
+
+def _fmt(value, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def format_statics(summary: dict) -> str:
+    """The compact statics report: cases, governing limit, per-element table, reactions, checks."""
+    s = summary
+    lines = [
+        f"{s['structure']}: {s['dimension']}-D, {s['nodes']} nodes, {s['tendons_count']} tendons, {s['bars_count']} bars; "
+        f"alpha = {s['min_tendon_force [N]']:.4g} N"
+    ]
+    for case, c in s["cases"].items():
+        extra = f", equilibrium residual {c['equilibrium_residual [1]']:.1e}" if c["feasible"] else ""
+        lines.append(f"  {c['message']}{extra}")
+    if s["governing"]:
+        g = s["governing"]
+        lines.append(f"  governing: {g['element']}, {g['limit']}, utilisation {g['utilisation [1]']:.3f}")
+    lines.append("")
+    lines.append(f"  {'tendon':>6} {'nodes':>7} {'F_t [N]':>10} {'F_t,no g [N]':>12} {'L_t [m]':>9} {'L_t0 [m]':>11} {'util':>6}")
+    for t in s["tendons"]:
+        nodes = f"{t['nodes'][0]}-{t['nodes'][1]}"
+        lines.append(
+            f"  {t['tendon']:>6} {nodes:>7} {_fmt(t['force [N]'], '10.2f')} {_fmt(t['force_no_gravity [N]'], '12.2f')} "
+            f"{t['length [m]']:9.5f} {_fmt(t['rest_length [m]'], '11.7f')} {_fmt(t['utilisation [1]'], '6.3f')}"
+        )
+    lines.append("")
+    lines.append(f"  {'bar':>6} {'nodes':>7} {'F_b [N]':>10} {'F_b,no g [N]':>12} {'L_b [m]':>9} {'util':>6} {'limit':>8} {'cond':>8}")
+    for b in s["bars"]:
+        nodes = f"{b['nodes'][0]}-{b['nodes'][1]}"
+        cond = b["condition_number [1]"]
+        lines.append(
+            f"  {b['bar']:>6} {nodes:>7} {_fmt(b['force [N]'], '10.2f')} {_fmt(b['force_no_gravity [N]'], '12.2f')} "
+            f"{b['length [m]']:9.5f} {_fmt(b['utilisation [1]'], '6.3f')} {b['governing_limit'] or '-':>8} "
+            f"{'singular' if cond is None else format(cond, '8.3f'):>8}"
+        )
+    if s["reactions"]:
+        lines.append("")
+        lines.append("  reactions: " + ", ".join(f"{r['node']}{r['direction']} {_fmt(r['force [N]'], '.3f')} N" for r in s["reactions"]))
+    c = s["collision"]
+    if c["enabled"]:
+        verdict = f"{len(c['colliding'])} colliding pair(s) {c['colliding']}" if c["colliding"] else "no collisions"
+        lines.append(f"  collision: {c['pairs_checked']} pairs checked, min clearance {_fmt(c['min_clearance [m]'], '.4g')} m, {verdict}")
+    else:
+        lines.append("  collision: not checked")
+    return "\n".join(lines)

@@ -1,0 +1,576 @@
+"""Statics (Section 2.4), force constraints (Section 3.3) and rest lengths (Eq. 3.21).
+
+Two quadratic programmes give the element forces of a shape:
+
+* without gravity, Eq. (2.43)-(2.45): ``min F*^T F*`` subject to
+  ``A_eq F* = w`` and ``F_t* >= alpha``;
+* with gravity and supports, Eq. (2.46)-(2.59): ``min F_t*^T F_t*`` subject to
+  the equilibrium of every bar, reactions free in the supported directions.
+
+Both are solved here in one nodal form. Node i carries the tendon and bar
+forces, the external load w_i, half the weight of its bar and, in supported
+directions, a reaction R_i::
+
+    A_eq F* - S R = w + g_half          (n_nodes dim equations)
+
+For a rigid uniform bar this is exactly the thesis's bar force balance
+(2.51) plus moment balance (2.56): the two nodal equations of a bar sum to
+(2.46), and their difference is parallel to the bar, which is (2.47). The bar
+forces are unknowns here, so (2.60)/(2.61) are satisfied by construction. In
+the gravity-free case the reactions are kept free as well; for statically
+determinate supports and no loads they come out zero, and the problem is
+(2.43)-(2.45) as printed.
+
+The QP is solved with Clarabel through cvxpy, then *polished*: the active set
+(tendons at alpha) is taken from the interior-point solution and the
+equality-constrained QP is solved exactly, so equilibrium holds to rounding.
+The optimum is certified by a KKT check with non-negative bound multipliers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tenscli.errors import InfeasibleError
+from tenscli.model.kinematics import element_lengths, element_vectors
+from tenscli.model.structure import Structure
+
+NO_GRAVITY = "no_gravity"
+GRAVITY = "gravity"
+CASE_EQUATIONS = {NO_GRAVITY: "Eq. (2.43)-(2.45)", GRAVITY: "Eq. (2.46)-(2.59)"}
+#: A tendon within this fraction of alpha above alpha counts as active.
+ACTIVE_RTOL = 1e-6
+
+
+@dataclass(frozen=True)
+class StaticsSolution:
+    """Element forces of one statics case at one shape.
+
+    Forces are magnitudes along the element vector t: positive is tension,
+    negative compression (bars). ``reactions`` has shape ``(n_nodes, dim)`` and
+    is zero in free directions. On an infeasible case the force arrays are NaN
+    and ``short_tendons`` lists the 0-based tendons that cannot reach alpha in
+    the equilibrium closest to feasibility.
+    """
+
+    case: str
+    feasible: bool
+    status: str
+    message: str
+    tendon_forces: np.ndarray
+    bar_forces: np.ndarray
+    reactions: np.ndarray
+    objective: float
+    equilibrium_residual: float
+    active: np.ndarray
+    bound_multipliers: np.ndarray
+    kkt_residual: float
+    short_tendons: tuple[int, ...]
+    self_stress_states: int
+
+    @property
+    def forces(self) -> np.ndarray:
+        """F* = [F_t*; F_b*], shape (n_t + n_b,)."""
+        return np.concatenate([self.tendon_forces, self.bar_forces])
+
+
+def equilibrium_matrix(P: np.ndarray, elements: np.ndarray) -> np.ndarray:
+    """A_eq = C^T blockdiag(t_i / L_i) of Eq. (2.43). Shape ``(n_nodes dim, n_elements)``.
+
+    Column e holds -t_e/L_e at its start node and +t_e/L_e at its end node, so
+    that ``A_eq F*`` is minus the sum of element forces acting on each node.
+    """
+    n, dim = P.shape
+    elements = np.asarray(elements, dtype=int).reshape(-1, 2)
+    t = element_vectors(P, elements)
+    u = t / np.linalg.norm(t, axis=1, keepdims=True)
+    A = np.zeros((n, dim, elements.shape[0]))
+    cols = np.arange(elements.shape[0])
+    A[elements[:, 0], :, cols] -= u
+    A[elements[:, 1], :, cols] += u
+    return A.reshape(n * dim, elements.shape[0])
+
+
+def half_bar_weights(structure: Structure) -> np.ndarray:
+    """Half of each bar's weight m G / 2 at each of its nodes [N]. Shape ``(n_nodes, dim)``."""
+    g = np.zeros((structure.n_nodes, structure.dim))
+    half = 0.5 * structure.bar_masses[:, None] * structure.gravity[None, :]
+    g[structure.bars[:, 0]] += half
+    g[structure.bars[:, 1]] += half
+    return g
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """``min x^T W x`` s.t. ``M x = b``, ``x[:n_t] >= alpha``, x = [F_t, F_b, R] (all divided by ``scale``)."""
+
+    M: np.ndarray
+    b: np.ndarray
+    weights: np.ndarray
+    alpha: np.ndarray
+    n_t: int
+    n_b: int
+    support_index: np.ndarray
+    scale: float
+
+
+def _build(structure: Structure, P: np.ndarray, case: str) -> _Problem:
+    n_t, n_b = structure.n_tendons, structure.n_bars
+    A = equilibrium_matrix(P, structure.elements)
+    support_index = np.flatnonzero(structure.supported.reshape(-1))
+    S = np.zeros((A.shape[0], support_index.size))
+    S[support_index, np.arange(support_index.size)] = 1.0
+    rhs = structure.loads.copy()
+    if case == GRAVITY:
+        rhs = rhs + half_bar_weights(structure)
+    weights = np.zeros(n_t + n_b + support_index.size)
+    weights[: n_t + (n_b if case == NO_GRAVITY else 0)] = 1.0
+    scale = float(np.max(structure.min_tendon_force))
+    return _Problem(
+        M=np.hstack([A, -S]),
+        b=rhs.reshape(-1) / scale,
+        weights=weights,
+        alpha=structure.min_tendon_force / scale,
+        n_t=n_t,
+        n_b=n_b,
+        support_index=support_index,
+        scale=scale,
+    )
+
+
+def _kkt(problem: _Problem, x: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, float]:
+    """Multipliers (lambda free, mu >= 0 on the active bounds) and the relative stationarity residual.
+
+    Stationarity of ``x^T W x``: ``2 W x = M^T lambda + I_a^T mu``.
+    """
+    from scipy.optimize import lsq_linear
+
+    idx = np.flatnonzero(active)
+    E = np.vstack([problem.M, np.eye(problem.M.shape[1])[idx]])
+    grad = 2.0 * problem.weights * x
+    lower = np.concatenate([np.full(problem.M.shape[0], -np.inf), np.zeros(idx.size)])
+    fit = lsq_linear(E.T, grad, bounds=(lower, np.inf), method="bvls", tol=1e-14)
+    residual = float(np.linalg.norm(E.T @ fit.x - grad) / max(np.linalg.norm(grad), 1e-300))
+    mu = np.zeros(problem.n_t)
+    mu[idx] = fit.x[problem.M.shape[0] :]
+    return mu, residual
+
+
+def _solve_equality(problem: _Problem, active: np.ndarray) -> np.ndarray:
+    """Exact solution of ``min x^T W x`` s.t. ``M x = b``, ``x_a = alpha_a`` (KKT system, least squares)."""
+    import scipy.linalg
+
+    idx = np.flatnonzero(active)
+    nx = problem.M.shape[1]
+    E = np.vstack([problem.M, np.eye(nx)[idx]])
+    e = np.concatenate([problem.b, problem.alpha[idx]])
+    K = np.block([[2.0 * np.diag(problem.weights), E.T], [E, np.zeros((E.shape[0], E.shape[0]))]])
+    sol = scipy.linalg.lstsq(K, np.concatenate([np.zeros(nx), e]), lapack_driver="gelsd")[0]
+    return sol[:nx]
+
+
+def _polish(problem: _Problem, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Active-set refinement of an interior-point solution; returns x, active, mu, kkt residual."""
+    gap = x0[: problem.n_t] - problem.alpha
+    active = gap <= ACTIVE_RTOL * problem.alpha
+    for _ in range(2 * problem.n_t + 2):
+        x = _solve_equality(problem, active)
+        mu, kkt = _kkt(problem, x, active)
+        violated = x[: problem.n_t] < problem.alpha * (1 - 1e-12)
+        if violated.any():
+            active |= violated
+            continue
+        # Drop a bound whose multiplier would have to be negative (bvls clipped it and left a residual).
+        if kkt > 1e-9 and active.any():
+            trial = active.copy()
+            worst = np.flatnonzero(active)[np.argmin(mu[active])]
+            trial[worst] = False
+            x_trial = _solve_equality(problem, trial)
+            if np.all(x_trial[: problem.n_t] >= problem.alpha * (1 - 1e-12)):
+                active = trial
+                continue
+        return x, active, mu, kkt
+    return x, active, mu, kkt
+
+
+def _diagnose(problem: _Problem, structure: Structure, case: str, rank: int) -> tuple[str, tuple[int, ...]]:
+    """Why the QP is infeasible: inconsistent loads, or the tendons that cannot reach alpha."""
+    import cvxpy as cp
+
+    nx = problem.M.shape[1]
+    label = "with gravity" if case == GRAVITY else "without gravity"
+    eq = CASE_EQUATIONS[case]
+    consistent = np.linalg.lstsq(problem.M, problem.b, rcond=None)[0]
+    if np.linalg.norm(problem.M @ consistent - problem.b) > 1e-9 * max(1.0, np.linalg.norm(problem.b)):
+        free = structure.rigid_body_freedoms
+        return (
+            f"statics {label} ({eq}) infeasible: no equilibrium carries the loads"
+            + (f"; the supports leave {free} rigid-body motion(s) free" if free else ""),
+            (),
+        )
+    x, s = cp.Variable(nx), cp.Variable(problem.n_t, nonneg=True)
+    cp.Problem(cp.Minimize(cp.sum(s)), [problem.M @ x == problem.b, x[: problem.n_t] + s >= problem.alpha]).solve(
+        solver=cp.CLARABEL
+    )
+    short = tuple(int(i) for i in np.flatnonzero(np.asarray(s.value) > 1e-6 * problem.alpha)) if s.value is not None else ()
+    states = nx - rank
+    names = ", ".join(f"{i + 1} ({structure.tendons[i, 0] + 1}-{structure.tendons[i, 1] + 1})" for i in short[:8])
+    more = f" and {len(short) - 8} more" if len(short) > 8 else ""
+    alpha = np.min(structure.min_tendon_force)
+    reason = (
+        "the shape has no state of self-stress (the equilibrium matrix has full column rank)"
+        if states == 0 and not np.any(problem.b)
+        else f"in the closest equilibrium tendons {names}{more} stay below alpha"
+    )
+    return f"statics {label} ({eq}) infeasible: no equilibrium has every tendon force >= alpha ({alpha:.4g} N); {reason}", short
+
+
+def solve_statics(structure: Structure, case: str = GRAVITY, P: np.ndarray | None = None) -> StaticsSolution:
+    """Element forces of ``structure`` at nodal positions ``P`` (default: the file's shape).
+
+    ``case`` is ``"no_gravity"`` (Eq. 2.43-2.45) or ``"gravity"`` (Eq. 2.46-2.59).
+    An infeasible case is returned with ``feasible=False`` and a message naming
+    the tendons involved; it is not raised.
+    """
+    import cvxpy as cp
+
+    if case not in CASE_EQUATIONS:
+        raise ValueError(f"unknown statics case {case!r}")
+    P = structure.nodes if P is None else np.asarray(P, dtype=float)
+    problem = _build(structure, P, case)
+    nx = problem.M.shape[1]
+    rank = int(np.linalg.matrix_rank(problem.M))
+    x = cp.Variable(nx)
+    W = problem.weights > 0
+    objective = cp.Minimize(cp.sum_squares(x[np.flatnonzero(W)]))
+    qp = cp.Problem(objective, [problem.M @ x == problem.b, x[: problem.n_t] >= problem.alpha])
+    try:
+        qp.solve(solver=cp.CLARABEL)
+        status = qp.status
+    except cp.error.SolverError as exc:  # pragma: no cover - solver failure is reported, not raised
+        status = f"solver_error: {exc}"
+    n_t, n_b = problem.n_t, problem.n_b
+    nan_t, nan_b = np.full(n_t, np.nan), np.full(n_b, np.nan)
+    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or x.value is None:
+        message, short = _diagnose(problem, structure, case, rank)
+        return StaticsSolution(
+            case, False, str(status), message, nan_t, nan_b, np.full(structure.supported.shape, np.nan),
+            float("nan"), float("nan"), np.zeros(n_t, bool), nan_t, float("nan"), short, nx - rank,
+        )
+    xs, active, mu, kkt = _polish(problem, np.asarray(x.value))
+    forces = xs * problem.scale
+    residual = problem.M @ xs - problem.b
+    reactions = np.zeros(structure.supported.size)
+    reactions[problem.support_index] = forces[n_t + n_b :]
+    largest = float(np.max(np.abs(forces))) / problem.scale
+    return StaticsSolution(
+        case=case,
+        feasible=True,
+        status=str(status),
+        message=f"statics {'with' if case == GRAVITY else 'without'} gravity ({CASE_EQUATIONS[case]}) feasible",
+        tendon_forces=forces[:n_t],
+        bar_forces=forces[n_t : n_t + n_b],
+        reactions=reactions.reshape(structure.supported.shape),
+        objective=float(np.sum(problem.weights * forces**2)),
+        equilibrium_residual=float(np.max(np.abs(residual)) / largest),
+        active=active,
+        bound_multipliers=mu * problem.scale,
+        kkt_residual=kkt,
+        short_tendons=(),
+        self_stress_states=nx - rank,
+    )
+
+
+def rest_lengths(tendon_lengths: np.ndarray, tendon_forces: np.ndarray, EA: np.ndarray) -> np.ndarray:
+    """Tendon rest lengths L_t0 = L_t / (1 + F_t* / (E A_t)), Eq. (3.21) [m]."""
+    return tendon_lengths / (1.0 + tendon_forces / EA)
+
+
+@dataclass(frozen=True)
+class ForceCheck:
+    """Element forces against their limits, Eq. (3.12)-(3.14).
+
+    Utilisation is force over allowed force (kappa times the limit): at most 1
+    when the limit holds. ``bar_governing`` names the limit that governs each
+    bar ("buckling" or "yield").
+    """
+
+    tendon_allowed: np.ndarray
+    tendon_utilisation: np.ndarray
+    bar_buckling_allowed: np.ndarray
+    bar_yield_allowed: np.ndarray
+    bar_utilisation: np.ndarray
+    bar_governing: tuple[str, ...]
+    integrity_margin: np.ndarray
+
+    @property
+    def governing(self) -> tuple[str, int, float]:
+        """(``"tendon"`` or ``"bar"``, 0-based index, utilisation) of the most utilised element."""
+        t, b = int(np.argmax(self.tendon_utilisation)), int(np.argmax(self.bar_utilisation))
+        if self.tendon_utilisation[t] >= self.bar_utilisation[b]:
+            return "tendon", t, float(self.tendon_utilisation[t])
+        return "bar", b, float(self.bar_utilisation[b])
+
+    @property
+    def within_limits(self) -> bool:
+        return bool(np.all(self.tendon_utilisation <= 1.0) and np.all(self.bar_utilisation <= 1.0))
+
+
+def check_forces(structure: Structure, tendon_forces: np.ndarray, bar_forces: np.ndarray) -> ForceCheck:
+    """Tendon yield (3.12), bar Euler buckling (3.13) and bar yield (3.14), each with its kappa.
+
+    Buckling concerns compression only; yield concerns |F_b| (the thesis's
+    (3.14) is its compressive side).
+    """
+    tendon_allowed = structure.kappa_tendon_yield * structure.tendon_yield_force
+    buckling_allowed = structure.kappa_bar_buckling * structure.bar_buckling_force
+    yield_allowed = structure.kappa_bar_yield * structure.bar_yield_force
+    compression = np.maximum(-bar_forces, 0.0)
+    by_buckling = compression / buckling_allowed
+    by_yield = np.abs(bar_forces) / yield_allowed
+    governing = tuple("buckling" if bk >= yl else "yield" for bk, yl in zip(by_buckling, by_yield))
+    return ForceCheck(
+        tendon_allowed=tendon_allowed,
+        tendon_utilisation=tendon_forces / tendon_allowed,
+        bar_buckling_allowed=buckling_allowed,
+        bar_yield_allowed=yield_allowed,
+        bar_utilisation=np.maximum(by_buckling, by_yield),
+        bar_governing=governing,
+        integrity_margin=tendon_forces - structure.min_tendon_force,
+    )
+
+
+def raise_if_infeasible(solution: StaticsSolution) -> None:
+    """Raise :class:`InfeasibleError` with the solution's message when it is infeasible."""
+    if not solution.feasible:
+        raise InfeasibleError(solution.message)
+
+
+# -- the statics stage ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StaticsReport:
+    """Everything ``tenscli statics`` computes for one shape.
+
+    ``solutions`` holds both cases; the gravity case (with loads w, and with
+    gravity where the file gives it) is the design case: rest lengths and
+    force limits are evaluated on it.
+    """
+
+    structure: Structure
+    solutions: dict[str, StaticsSolution]
+    tendon_lengths: np.ndarray
+    bar_lengths: np.ndarray
+    rest_lengths: np.ndarray
+    forces: ForceCheck | None
+    manipulability: "Manipulability"
+    collision: "CollisionReport | None"
+    warnings: tuple[str, ...]
+
+    @property
+    def design(self) -> StaticsSolution:
+        return self.solutions[GRAVITY]
+
+    @property
+    def feasible(self) -> bool:
+        return self.design.feasible
+
+    @property
+    def within_limits(self) -> bool:
+        no_collision = self.collision is None or not self.collision.colliding.any()
+        return self.feasible and self.forces is not None and self.forces.within_limits and no_collision
+
+
+def analyse_statics(structure: Structure, P: np.ndarray | None = None) -> StaticsReport:
+    """Statics of both cases, force limits, rest lengths, manipulability and collisions at ``P``."""
+    from tenscli.checks.collision import collisions
+    from tenscli.checks.manipulability import manipulability
+
+    P = structure.nodes if P is None else np.asarray(P, dtype=float)
+    solutions = {case: solve_statics(structure, case, P) for case in (NO_GRAVITY, GRAVITY)}
+    design = solutions[GRAVITY]
+    L_t = element_lengths(P, structure.tendons)
+    EA = structure.tendon_youngs_modulus * structure.tendon_area
+    forces = check_forces(structure, design.tendon_forces, design.bar_forces) if design.feasible else None
+    rest = rest_lengths(L_t, design.tendon_forces, EA)
+    manip = manipulability(P, structure.tendons, structure.bars)
+    collision = collisions(P, structure.elements, structure.element_radii) if structure.collision_check else None
+    warnings = []
+    free = structure.rigid_body_freedoms
+    if free:
+        warnings.append(
+            f"the supports leave {free} rigid-body motion(s) free: fine for statics with self-stress, "
+            "but the dynamic stages need them removed"
+        )
+    for b in np.flatnonzero(manip.singular):
+        i, j = structure.bars[b] + 1
+        warnings.append(f"bar {b + 1} ({i}-{j}) is singular: its tendons cannot move its nodes in every direction (Section 3.1.2)")
+    if not structure.collision_check:
+        warnings.append(
+            "collision check off"
+            + (" (planar structure: elements overlap by construction, Section 5.1.1)" if structure.dim == 2 else "")
+        )
+    return StaticsReport(
+        structure=structure,
+        solutions=solutions,
+        tendon_lengths=L_t,
+        bar_lengths=element_lengths(P, structure.bars),
+        rest_lengths=rest,
+        forces=forces,
+        manipulability=manip,
+        collision=collision,
+        warnings=tuple(warnings),
+    )
+
+
+def tendon_label(structure: Structure, i: int) -> str:
+    """``'tendon 7 (6-4)'`` for 0-based tendon i."""
+    a, b = structure.tendons[i] + 1
+    return f"tendon {i + 1} ({a}-{b})"
+
+
+def bar_label(structure: Structure, i: int) -> str:
+    """``'bar 2 (2-3)'`` for 0-based bar i."""
+    a, b = structure.bars[i] + 1
+    return f"bar {i + 1} ({a}-{b})"
+
+
+def statics_summary(report: StaticsReport) -> dict:
+    """A JSON-ready summary of a statics report (what ``--json`` prints)."""
+    s = report.structure
+    f = report.forces
+    design = report.design
+    cases = {
+        case: {
+            "equations": CASE_EQUATIONS[case],
+            "feasible": sol.feasible,
+            "message": sol.message,
+            "objective [N^2]": sol.objective if sol.feasible else None,
+            "equilibrium_residual [1]": sol.equilibrium_residual if sol.feasible else None,
+            "states_of_self_stress": sol.self_stress_states,
+        }
+        for case, sol in report.solutions.items()
+    }
+
+    def num(x):
+        return None if x is None or not np.isfinite(x) else float(x)
+
+    tendons = [
+        {
+            "tendon": i + 1,
+            "nodes": [int(a), int(b)],
+            "force [N]": num(design.tendon_forces[i]),
+            "force_no_gravity [N]": num(report.solutions[NO_GRAVITY].tendon_forces[i]),
+            "length [m]": float(report.tendon_lengths[i]),
+            "rest_length [m]": num(report.rest_lengths[i]),
+            "utilisation [1]": num(f.tendon_utilisation[i]) if f else None,
+        }
+        for i, (a, b) in enumerate(s.tendons + 1)
+    ]
+    m = report.manipulability
+    bars = [
+        {
+            "bar": i + 1,
+            "nodes": [int(a), int(b)],
+            "force [N]": num(design.bar_forces[i]),
+            "force_no_gravity [N]": num(report.solutions[NO_GRAVITY].bar_forces[i]),
+            "length [m]": float(report.bar_lengths[i]),
+            "utilisation [1]": num(f.bar_utilisation[i]) if f else None,
+            "governing_limit": f.bar_governing[i] if f else None,
+            "condition_number [1]": num(m.condition_number[i]),
+            "sigma_min [1]": float(m.sigma_min[i]),
+        }
+        for i, (a, b) in enumerate(s.bars + 1)
+    ]
+    reactions = [
+        {"node": int(i + 1), "direction": "xyz"[d], "force [N]": num(design.reactions[i, d])}
+        for i, d in zip(*np.nonzero(s.supported))
+    ]
+    governing = None
+    if f is not None:
+        kind, idx, util = f.governing
+        label = tendon_label(s, idx) if kind == "tendon" else bar_label(s, idx)
+        limit = "tendon yield (3.12)" if kind == "tendon" else f"bar {f.bar_governing[idx]} ({'3.13' if f.bar_governing[idx] == 'buckling' else '3.14'})"
+        governing = {"element": label, "limit": limit, "utilisation [1]": util}
+    if report.collision is None:
+        collision = {"enabled": False}
+    else:
+        c = report.collision
+        collision = {
+            "enabled": True,
+            "pairs_checked": int(c.pairs.shape[0]),
+            "min_clearance [m]": num(c.min_clearance),
+            "colliding": [[int(a) + 1, int(b) + 1] for a, b in c.pairs[c.colliding]],
+        }
+    return {
+        "stage": "statics",
+        "structure": s.spec.name,
+        "dimension": s.dim,
+        "nodes": s.n_nodes,
+        "tendons_count": s.n_tendons,
+        "bars_count": s.n_bars,
+        "feasible": report.feasible,
+        "within_limits": report.within_limits,
+        "min_tendon_force [N]": float(np.min(s.min_tendon_force)),
+        "bar_buckling_force [N]": [float(v) for v in s.bar_buckling_force],
+        "bar_yield_force [N]": [float(v) for v in s.bar_yield_force],
+        "tendon_yield_force [N]": [float(v) for v in s.tendon_yield_force],
+        "cases": cases,
+        "governing": governing,
+        "tendons": tendons,
+        "bars": bars,
+        "reactions": reactions,
+        "collision": collision,
+        "rigid_body_freedoms": s.rigid_body_freedoms,
+        "warnings": list(report.warnings),
+    }
+
+
+def statics_datasets(report: StaticsReport) -> dict:
+    """The datasets of a statics artifact (layout documented in the README)."""
+    from tenscli.artifacts import Dataset
+
+    s = report.structure
+    one_based = {"numbering": "1-based"}
+    out = {
+        "structure/nodes": Dataset(s.nodes, "m", "nodal positions p, row i is node i+1"),
+        "structure/tendons": Dataset(s.tendons + 1, "1", "S_t: start and end node of each tendon", one_based),
+        "structure/bars": Dataset(s.bars + 1, "1", "S_b: start and end node of each bar", one_based),
+        "structure/supported": Dataset(s.supported.astype(np.int8), "1", "1 where a nodal direction is fixed"),
+        "structure/bar_masses": Dataset(s.bar_masses, "kg", "bar masses rho A_b L_b"),
+        "lengths/tendons": Dataset(report.tendon_lengths, "m", "tendon lengths L_t, Eq. (2.4)"),
+        "lengths/bars": Dataset(report.bar_lengths, "m", "bar lengths L_b, Eq. (2.5)"),
+        "limits/min_tendon_force": Dataset(s.min_tendon_force, "N", "alpha, Eq. (2.45)/(2.59)"),
+        "limits/tendon_yield_force": Dataset(s.tendon_yield_force, "N", "A_t sigma_yield, Eq. (3.12)"),
+        "limits/bar_buckling_force": Dataset(s.bar_buckling_force, "N", "pi^2 E I / L_b^2, Eq. (3.13)"),
+        "limits/bar_yield_force": Dataset(s.bar_yield_force, "N", "A_b sigma_yield, Eq. (3.14)"),
+        "manipulability/sigma_min": Dataset(report.manipulability.sigma_min, "1", "smallest singular value of each bar's Jacobian (Section 3.1.2)"),
+        "manipulability/sigma_max": Dataset(report.manipulability.sigma_max, "1", "largest singular value of each bar's Jacobian"),
+        "manipulability/condition_number": Dataset(report.manipulability.condition_number, "1", "sigma_max / sigma_min per bar (inf: singular)"),
+        "manipulability/singular": Dataset(report.manipulability.singular.astype(np.int8), "1", "1 where a bar's Jacobian is rank deficient"),
+    }
+    for case, sol in report.solutions.items():
+        eq = CASE_EQUATIONS[case]
+        feasible = {"feasible": int(sol.feasible), "status": sol.status, "message": sol.message}
+        out[f"statics/{case}/tendon_forces"] = Dataset(sol.tendon_forces, "N", f"tendon forces F_t* ({eq}); NaN if infeasible", feasible)
+        out[f"statics/{case}/bar_forces"] = Dataset(sol.bar_forces, "N", f"bar forces F_b* ({eq}), negative in compression")
+        out[f"statics/{case}/reactions"] = Dataset(sol.reactions, "N", "support reactions, zero in free directions")
+        out[f"statics/{case}/active"] = Dataset(sol.active.astype(np.int8), "1", "1 where a tendon force equals alpha")
+        out[f"statics/{case}/bound_multipliers"] = Dataset(sol.bound_multipliers, "1", "KKT multipliers of F_t* >= alpha (scaled objective units)")
+        out[f"statics/{case}/equilibrium_residual"] = Dataset(sol.equilibrium_residual, "1", "max nodal force imbalance / largest force")
+    if report.feasible:
+        out["rest_lengths"] = Dataset(report.rest_lengths, "m", "tendon rest lengths L_t0, Eq. (3.21), from the gravity case")
+        f = report.forces
+        out["utilisation/tendons"] = Dataset(f.tendon_utilisation, "1", "F_t* / (kappa A_t sigma_yield), Eq. (3.12)")
+        out["utilisation/bars"] = Dataset(f.bar_utilisation, "1", "max of buckling (3.13) and yield (3.14) utilisation")
+        out["utilisation/bar_governing"] = Dataset(np.array(f.bar_governing), "1", "the limit governing each bar")
+    if report.collision is not None:
+        c = report.collision
+        out["collision/pairs"] = Dataset(c.pairs + 1, "1", "element pairs checked; elements numbered tendons first, then bars (S = [S_t; S_b])", one_based)
+        out["collision/distance"] = Dataset(c.distance, "m", "smallest distance between the element axes, Eq. (3.10)")
+        out["collision/clearance"] = Dataset(c.clearance, "m", "distance minus the sum of the outer radii; negative: collision")
+        out["collision/colliding"] = Dataset(c.colliding.astype(np.int8), "1", "1 where a pair collides")
+    return out

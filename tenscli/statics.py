@@ -21,7 +21,7 @@ the gravity-free case the reactions are kept free as well; for statically
 determinate supports and no loads they come out zero, and the problem is
 (2.43)-(2.45) as printed.
 
-The QP is solved with Clarabel through cvxpy, then *polished*: the active set
+The QP is solved with Clarabel (called directly), then *polished*: the active set
 (tendons at alpha) is taken from the interior-point solution and the
 equality-constrained QP is solved exactly, so equilibrium holds to rounding.
 The optimum is certified by a KKT check with non-negative bound multipliers.
@@ -197,8 +197,6 @@ def _polish(problem: _Problem, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
 
 def _diagnose(problem: _Problem, structure: Structure, case: str, rank: int) -> tuple[str, tuple[int, ...]]:
     """Why the QP is infeasible: inconsistent loads, or the tendons that cannot reach alpha."""
-    import cvxpy as cp
-
     nx = problem.M.shape[1]
     label = "with gravity" if case == GRAVITY else "without gravity"
     eq = CASE_EQUATIONS[case]
@@ -210,11 +208,17 @@ def _diagnose(problem: _Problem, structure: Structure, case: str, rank: int) -> 
             + (f"; the supports leave {free} rigid-body motion(s) free" if free else ""),
             (),
         )
-    x, s = cp.Variable(nx), cp.Variable(problem.n_t, nonneg=True)
-    cp.Problem(cp.Minimize(cp.sum(s)), [problem.M @ x == problem.b, x[: problem.n_t] + s >= problem.alpha]).solve(
-        solver=cp.CLARABEL
+    # Elastic LP: min sum(s) s.t. M x = b, F_t + s >= alpha, s >= 0, over (x, s).
+    n_t = problem.n_t
+    I_t = np.eye(nx)[:n_t]
+    G = np.block([[-I_t, -np.eye(n_t)], [np.zeros((n_t, nx)), -np.eye(n_t)]])
+    h = np.concatenate([-problem.alpha, np.zeros(n_t)])
+    status, z = _conic_qp(
+        np.zeros(nx + n_t), np.concatenate([np.zeros(nx), np.ones(n_t)]),
+        np.hstack([problem.M, np.zeros((problem.M.shape[0], n_t))]), problem.b, G, h,
     )
-    short = tuple(int(i) for i in np.flatnonzero(np.asarray(s.value) > 1e-6 * problem.alpha)) if s.value is not None else ()
+    slack = z[nx:] if z is not None else np.zeros(n_t)
+    short = tuple(int(i) for i in np.flatnonzero(slack > 1e-6 * problem.alpha))
     states = nx - rank
     names = ", ".join(f"{i + 1} ({structure.tendons[i, 0] + 1}-{structure.tendons[i, 1] + 1})" for i in short[:8])
     more = f" and {len(short) - 8} more" if len(short) > 8 else ""
@@ -227,6 +231,28 @@ def _diagnose(problem: _Problem, structure: Structure, case: str, rank: int) -> 
     return f"statics {label} ({eq}) infeasible: no equilibrium has every tendon force >= alpha ({alpha:.4g} N); {reason}", short
 
 
+def _conic_qp(P_diag, q, A_eq, b_eq, G, h) -> tuple[str, np.ndarray | None]:
+    """``min 1/2 x^T diag(P_diag) x + q^T x`` s.t. ``A_eq x = b_eq``, ``G x <= h``, with Clarabel.
+
+    Clarabel is called directly (its standard form ``A x + s = b``, ``s`` in
+    zero x non-negative cones); a modelling layer would add more start-up time
+    than these small, fixed-form problems take to solve. Returns the status
+    and x (None unless solved).
+    """
+    import clarabel
+    from scipy import sparse
+
+    A = sparse.csc_matrix(np.vstack([A_eq, G]))
+    b = np.concatenate([b_eq, h])
+    cones = [clarabel.ZeroConeT(A_eq.shape[0]), clarabel.NonnegativeConeT(G.shape[0])]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    solution = clarabel.DefaultSolver(sparse.diags(P_diag).tocsc(), q, A, b, cones, settings).solve()
+    status = str(solution.status)
+    solved = status in ("Solved", "AlmostSolved", "SolverStatus.Solved", "SolverStatus.AlmostSolved")
+    return status, np.asarray(solution.x) if solved else None
+
+
 def solve_statics(structure: Structure, case: str = GRAVITY, P: np.ndarray | None = None) -> StaticsSolution:
     """Element forces of ``structure`` at nodal positions ``P`` (default: the file's shape).
 
@@ -234,32 +260,23 @@ def solve_statics(structure: Structure, case: str = GRAVITY, P: np.ndarray | Non
     An infeasible case is returned with ``feasible=False`` and a message naming
     the tendons involved; it is not raised.
     """
-    import cvxpy as cp
-
     if case not in CASE_EQUATIONS:
         raise ValueError(f"unknown statics case {case!r}")
     P = structure.nodes if P is None else np.asarray(P, dtype=float)
     problem = _build(structure, P, case)
     nx = problem.M.shape[1]
     rank = int(np.linalg.matrix_rank(problem.M))
-    x = cp.Variable(nx)
-    W = problem.weights > 0
-    objective = cp.Minimize(cp.sum_squares(x[np.flatnonzero(W)]))
-    qp = cp.Problem(objective, [problem.M @ x == problem.b, x[: problem.n_t] >= problem.alpha])
-    try:
-        qp.solve(solver=cp.CLARABEL)
-        status = qp.status
-    except cp.error.SolverError as exc:  # pragma: no cover - solver failure is reported, not raised
-        status = f"solver_error: {exc}"
+    G = -np.eye(nx)[: problem.n_t]  # -F_t <= -alpha
+    status, x = _conic_qp(2.0 * problem.weights, np.zeros(nx), problem.M, problem.b, G, -problem.alpha)
     n_t, n_b = problem.n_t, problem.n_b
     nan_t, nan_b = np.full(n_t, np.nan), np.full(n_b, np.nan)
-    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or x.value is None:
+    if x is None:
         message, short = _diagnose(problem, structure, case, rank)
         return StaticsSolution(
-            case, False, str(status), message, nan_t, nan_b, np.full(structure.supported.shape, np.nan),
+            case, False, status, message, nan_t, nan_b, np.full(structure.supported.shape, np.nan),
             float("nan"), float("nan"), np.zeros(n_t, bool), nan_t, float("nan"), short, nx - rank,
         )
-    xs, active, mu, kkt = _polish(problem, np.asarray(x.value))
+    xs, active, mu, kkt = _polish(problem, x)
     forces = xs * problem.scale
     residual = problem.M @ xs - problem.b
     reactions = np.zeros(structure.supported.size)

@@ -79,7 +79,9 @@ class ElementRecord(_Strict):
     )
 
 
-Element = Annotated[ElementRecord, BeforeValidator(_pair_to_record)]
+Element = Annotated[
+    ElementRecord, BeforeValidator(_pair_to_record, json_schema_input_type=tuple[int, int] | ElementRecord)
+]
 
 
 class Defaults(_Strict):

@@ -1,0 +1,38 @@
+"""Shared fixtures: the shipped structures and a CLI runner in a subprocess."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+STRUCTURES = ROOT / "structures"
+BAD = Path(__file__).resolve().parent / "data" / "bad"
+
+
+def load(name: str):
+    """The numeric Structure of ``structures/<name>.yaml``."""
+    from tenscli.model.load import load_structure
+    from tenscli.model.structure import Structure
+
+    return Structure.from_spec(load_structure(STRUCTURES / f"{name}.yaml").spec)
+
+
+def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """Run ``tenscli ARGS`` as a user would (a separate process)."""
+    return subprocess.run(
+        [sys.executable, "-m", "tenscli", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
+
+
+@pytest.fixture(scope="session")
+def thesis2d():
+    return load("thesis2d")
+
+
+@pytest.fixture(scope="session")
+def prism3d():
+    return load("prism3d")

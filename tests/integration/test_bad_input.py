@@ -1,0 +1,55 @@
+"""Malformed structure files: exit 2, one line on stderr naming the problem, no traceback, no file.
+
+Each file in tests/data/bad starts with ``# expect: <text>``: the text the
+error line must contain.
+"""
+
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import BAD, run_cli
+
+BAD_FILES = sorted(BAD.glob("*.yaml"))
+
+
+def test_there_are_at_least_15_malformed_files():
+    assert len(BAD_FILES) >= 15
+
+
+@pytest.mark.parametrize("path", BAD_FILES, ids=lambda p: p.stem)
+def test_malformed_structure_is_rejected(path: Path, tmp_path: Path):
+    expected = path.read_text().splitlines()[0].removeprefix("# expect: ")
+    out = tmp_path / "statics.h5"
+    result = run_cli("statics", path, "-o", out)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"tenscli: error: {path}")
+    assert expected in lines[0]
+    assert "Traceback" not in result.stderr
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_missing_file(tmp_path: Path):
+    result = run_cli("statics", tmp_path / "nope.yaml")
+    assert result.returncode == 2
+    assert "cannot read structure file" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_wrong_artifact_kind_is_rejected(tmp_path: Path):
+    from tenscli.artifacts import read_artifact
+    from tenscli.errors import ArtifactError
+
+    not_hdf5 = tmp_path / "x.h5"
+    not_hdf5.write_text("hello")
+    with pytest.raises(ArtifactError, match="not an HDF5 file"):
+        read_artifact(not_hdf5, "statics")
+
+
+def test_unwritable_output_is_a_clear_error(tmp_path: Path):
+    from tests.conftest import STRUCTURES
+
+    result = run_cli("statics", STRUCTURES / "cross2d.yaml", "-o", tmp_path / "missing" / "s.h5", "-q")
+    assert result.returncode == 2
+    assert "cannot write artifact" in result.stderr and "Traceback" not in result.stderr

@@ -103,7 +103,7 @@ def half_bar_weights(structure: Structure) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class _Problem:
+class StaticsProblem:
     """``min x^T W x`` s.t. ``M x = b``, ``x[:n_t] >= alpha``, x = [F_t, F_b, R] (all divided by ``scale``)."""
 
     M: np.ndarray
@@ -116,7 +116,8 @@ class _Problem:
     scale: float
 
 
-def _build(structure: Structure, P: np.ndarray, case: str) -> _Problem:
+def statics_problem(structure: Structure, P: np.ndarray, case: str) -> StaticsProblem:
+    """The QP data of one statics case at nodal positions ``P`` (forces divided by ``scale``)."""
     n_t, n_b = structure.n_tendons, structure.n_bars
     A = equilibrium_matrix(P, structure.elements)
     support_index = np.flatnonzero(structure.supported.reshape(-1))
@@ -128,7 +129,7 @@ def _build(structure: Structure, P: np.ndarray, case: str) -> _Problem:
     weights = np.zeros(n_t + n_b + support_index.size)
     weights[: n_t + (n_b if case == NO_GRAVITY else 0)] = 1.0
     scale = float(np.max(structure.min_tendon_force))
-    return _Problem(
+    return StaticsProblem(
         M=np.hstack([A, -S]),
         b=rhs.reshape(-1) / scale,
         weights=weights,
@@ -140,7 +141,7 @@ def _build(structure: Structure, P: np.ndarray, case: str) -> _Problem:
     )
 
 
-def _kkt(problem: _Problem, x: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, float]:
+def _kkt(problem: StaticsProblem, x: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, float]:
     """Multipliers (lambda free, mu >= 0 on the active bounds) and the relative stationarity residual.
 
     Stationarity of ``x^T W x``: ``2 W x = M^T lambda + I_a^T mu``.
@@ -158,20 +159,38 @@ def _kkt(problem: _Problem, x: np.ndarray, active: np.ndarray) -> tuple[np.ndarr
     return mu, residual
 
 
-def _solve_equality(problem: _Problem, active: np.ndarray) -> np.ndarray:
-    """Exact solution of ``min x^T W x`` s.t. ``M x = b``, ``x_a = alpha_a`` (KKT system, least squares)."""
+def kkt_matrix(problem: StaticsProblem, active: np.ndarray) -> np.ndarray:
+    """K of the equality-constrained QP ``min x^T W x``, ``M x = b``, ``x_a = alpha_a``.
+
+    ``K [x; nu] = [0; b; alpha_a]`` with ``nu = [lambda; mu_a]`` and stationarity
+    ``2 W x - M^T lambda - I_a^T mu_a = 0``.
+    """
+    idx = np.flatnonzero(active)
+    nx = problem.M.shape[1]
+    E = np.vstack([problem.M, np.eye(nx)[idx]])
+    return np.block([[2.0 * np.diag(problem.weights), -E.T], [E, np.zeros((E.shape[0], E.shape[0]))]])
+
+
+def solve_active_set(problem: StaticsProblem, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact solution ``(x, nu)`` of the QP with the tendons ``active`` held at alpha (least squares on K).
+
+    K is singular when the multipliers are not unique (dependent equilibrium
+    rows); the primal solution x is unique all the same.
+    """
     import scipy.linalg
 
     idx = np.flatnonzero(active)
     nx = problem.M.shape[1]
-    E = np.vstack([problem.M, np.eye(nx)[idx]])
-    e = np.concatenate([problem.b, problem.alpha[idx]])
-    K = np.block([[2.0 * np.diag(problem.weights), E.T], [E, np.zeros((E.shape[0], E.shape[0]))]])
-    sol = scipy.linalg.lstsq(K, np.concatenate([np.zeros(nx), e]), lapack_driver="gelsd")[0]
-    return sol[:nx]
+    rhs = np.concatenate([np.zeros(nx), problem.b, problem.alpha[idx]])
+    sol = scipy.linalg.lstsq(kkt_matrix(problem, active), rhs, lapack_driver="gelsd")[0]
+    return sol[:nx], sol[nx:]
 
 
-def _polish(problem: _Problem, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+def _solve_equality(problem: StaticsProblem, active: np.ndarray) -> np.ndarray:
+    return solve_active_set(problem, active)[0]
+
+
+def _polish(problem: StaticsProblem, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Active-set refinement of an interior-point solution; returns x, active, mu, kkt residual."""
     gap = x0[: problem.n_t] - problem.alpha
     active = gap <= ACTIVE_RTOL * problem.alpha
@@ -195,7 +214,7 @@ def _polish(problem: _Problem, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     return x, active, mu, kkt
 
 
-def _diagnose(problem: _Problem, structure: Structure, case: str, rank: int) -> tuple[str, tuple[int, ...]]:
+def _diagnose(problem: StaticsProblem, structure: Structure, case: str, rank: int) -> tuple[str, tuple[int, ...]]:
     """Why the QP is infeasible: inconsistent loads, or the tendons that cannot reach alpha."""
     nx = problem.M.shape[1]
     label = "with gravity" if case == GRAVITY else "without gravity"
@@ -263,7 +282,7 @@ def solve_statics(structure: Structure, case: str = GRAVITY, P: np.ndarray | Non
     if case not in CASE_EQUATIONS:
         raise ValueError(f"unknown statics case {case!r}")
     P = structure.nodes if P is None else np.asarray(P, dtype=float)
-    problem = _build(structure, P, case)
+    problem = statics_problem(structure, P, case)
     nx = problem.M.shape[1]
     rank = int(np.linalg.matrix_rank(problem.M))
     G = -np.eye(nx)[: problem.n_t]  # -F_t <= -alpha
@@ -413,7 +432,7 @@ def analyse_statics(structure: Structure, P: np.ndarray | None = None) -> Static
     EA = structure.tendon_youngs_modulus * structure.tendon_area
     forces = check_forces(structure, design.tendon_forces, design.bar_forces) if design.feasible else None
     rest = rest_lengths(L_t, design.tendon_forces, EA)
-    manip = manipulability(P, structure.tendons, structure.bars)
+    manip = manipulability(P, structure.tendons, structure.bars, structure.supported)
     collision = collisions(P, structure.elements, structure.element_radii) if structure.collision_check else None
     warnings = []
     free = structure.rigid_body_freedoms

@@ -41,3 +41,10 @@ def test_singular_bar_detected():
     tendons = np.array([[2, 0], [1, 3], [4, 0], [1, 5]])
     m = manipulability(P, tendons, bars)
     assert m.singular[0] and np.isinf(m.condition_number[0])
+
+
+def test_supported_coordinates_are_left_out(thesis2d):
+    # bar 1 (1-4): node 1 is fixed in x, so its columns are 1y, 4x, 4y.
+    J = bar_jacobians(thesis2d.nodes, thesis2d.tendons, thesis2d.bars, thesis2d.supported)
+    assert J[0].shape == (7, 3)
+    assert J[1].shape == (7, 2)  # bar 2 (2-3): node 2 fixed in x and y

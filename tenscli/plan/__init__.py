@@ -1,0 +1,1 @@
+"""The reference trajectory generator of Chapter 3 (``tenscli plan``)."""

@@ -1,0 +1,103 @@
+"""Element forces as a smooth function of the nodal positions, with exact derivatives.
+
+The planner needs the reference forces F*(p) of the statics QP (Eq. 2.58-2.59)
+and their derivatives inside its constraints (integrity, limits, force
+change). On a fixed active set (the tendons at alpha) the QP's solution is
+the solution of the linear KKT system ``K(p) z = r`` (see
+:func:`tenscli.statics.kkt_matrix`), a smooth function of p; differentiating
+``K(p) z(p) = r`` gives::
+
+    K dz/dp_j = -(dK/dp_j) z = -[ -d(M^T lambda)/dp_j ; d(M x)/dp_j ; 0 ]
+
+``d(M x)/dp`` is the derivative of the nodal sum of element forces
+``A_eq(p) F*``: for element e from node a to b with unit vector u and length L,
+``du/dp_b = -du/dp_a = (I - u u^T) / L``. ``d(M^T lambda)/dp`` is the same
+for ``u_e . (lambda_b - lambda_a)``. Both are assembled exactly; no finite
+differences anywhere.
+
+The active set is valid while every inactive tendon stays >= alpha and every
+active bound keeps a multiplier mu >= 0; the planner imposes both and
+switches the set when one of them binds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tenscli.model.kinematics import element_vectors
+from tenscli.model.structure import Structure
+from tenscli.statics import kkt_matrix, statics_problem
+
+
+@dataclass(frozen=True)
+class ForceState:
+    """Forces at one p on one active set, and their derivatives w.r.t. the free coordinates.
+
+    ``x = [F_t, F_b, R]`` [N] (R the reactions in the supported directions),
+    ``mu`` the multipliers of the active bounds (scaled units), ``dx`` and
+    ``dmu`` their Jacobians ``(len, n_free)`` [N/m and 1/m].
+    """
+
+    x: np.ndarray
+    mu: np.ndarray
+    dx: np.ndarray
+    dmu: np.ndarray
+    residual: float
+
+
+def _projectors(P: np.ndarray, elements: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(I - u u^T) / L`` per element, shape ``(n_e, dim, dim)``, and the unit vectors."""
+    t = element_vectors(P, elements)
+    L = np.linalg.norm(t, axis=1)
+    u = t / L[:, None]
+    Q = (np.eye(P.shape[1])[None] - u[:, :, None] * u[:, None, :]) / L[:, None, None]
+    return Q, u
+
+
+def force_state(structure: Structure, P: np.ndarray, active: np.ndarray, free: np.ndarray, case: str = "gravity") -> ForceState:
+    """F*(p) on ``active`` and its derivatives with respect to the coordinates ``free`` (flat indices)."""
+    problem = statics_problem(structure, P, case)
+    n, dim = P.shape
+    nx = problem.M.shape[1]
+    n_el = structure.n_tendons + structure.n_bars
+    K = kkt_matrix(problem, active)
+    rhs = np.concatenate([np.zeros(nx), problem.b, problem.alpha[active]])
+    Kp = np.linalg.pinv(K, rcond=1e-12)
+    z = Kp @ rhs
+    x, nu = z[:nx], z[nx:]
+    lam = nu[: n * dim].reshape(n, dim)
+    F = x[:n_el]
+    elements = structure.elements
+    Q, _ = _projectors(P, elements)
+    a, b = elements[:, 0], elements[:, 1]
+    # d(A_eq F)/dp: node-by-node blocks, (n, dim, n, dim)
+    G1 = np.zeros((n, dim, n, dim))
+    FQ = F[:, None, None] * Q
+    np.add.at(G1, (b, slice(None), b), FQ)
+    np.add.at(G1, (b, slice(None), a), -FQ)
+    np.add.at(G1, (a, slice(None), b), -FQ)
+    np.add.at(G1, (a, slice(None), a), FQ)
+    # d(A_eq^T lambda)/dp: row e, (n_e, n, dim)
+    dl = lam[b] - lam[a]
+    g = np.einsum("ei,eij->ej", dl, Q)
+    G2 = np.zeros((n_el, n, dim))
+    np.add.at(G2, (np.arange(n_el), b), g)
+    np.add.at(G2, (np.arange(n_el), a), -g)
+    G1 = G1.reshape(n * dim, n * dim)[:, free]
+    G2 = G2.reshape(n_el, n * dim)[:, free]
+    dK_z = np.zeros((K.shape[0], free.size))
+    dK_z[:n_el] = -G2
+    dK_z[nx : nx + n * dim] = G1
+    dz = -Kp @ dK_z
+    scale = problem.scale
+    n_lam = n * dim
+    residual = float(np.linalg.norm(K @ z - rhs) / max(np.linalg.norm(rhs), 1e-300))
+    return ForceState(
+        x=x * scale,
+        mu=nu[n_lam:].copy(),
+        dx=dz[:nx] * scale,
+        dmu=dz[nx + n_lam :],
+        residual=residual,
+    )

@@ -151,11 +151,14 @@ def _kkt(problem: StaticsProblem, x: np.ndarray, active: np.ndarray) -> tuple[np
     idx = np.flatnonzero(active)
     E = np.vstack([problem.M, np.eye(problem.M.shape[1])[idx]])
     grad = 2.0 * problem.weights * x
-    lower = np.concatenate([np.full(problem.M.shape[0], -np.inf), np.zeros(idx.size)])
-    fit = lsq_linear(E.T, grad, bounds=(lower, np.inf), method="bvls", tol=1e-14)
-    residual = float(np.linalg.norm(E.T @ fit.x - grad) / max(np.linalg.norm(grad), 1e-300))
+    nu = np.linalg.lstsq(E.T, grad, rcond=None)[0]
+    if np.any(nu[problem.M.shape[0] :] < 0):
+        # Multipliers not unique, and the least-norm ones have a wrong sign: look for non-negative ones.
+        lower = np.concatenate([np.full(problem.M.shape[0], -np.inf), np.zeros(idx.size)])
+        nu = lsq_linear(E.T, grad, bounds=(lower, np.inf), method="bvls", tol=1e-14).x
+    residual = float(np.linalg.norm(E.T @ nu - grad) / max(np.linalg.norm(grad), 1e-300))
     mu = np.zeros(problem.n_t)
-    mu[idx] = fit.x[problem.M.shape[0] :]
+    mu[idx] = nu[problem.M.shape[0] :]
     return mu, residual
 
 

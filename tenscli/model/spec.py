@@ -14,18 +14,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
-Direction = Literal["x", "y", "z"]
-DIRECTIONS: tuple[str, ...] = ("x", "y", "z")
+from tenscli.model.base import DIRECTIONS, Direction, PositiveFloat, Strict as _Strict
+from tenscli.plan.spec import PlanSpec
 
-PositiveFloat = Annotated[float, Field(gt=0)]
-
-
-class _Strict(BaseModel):
-    """Base of every record: unknown keys are errors (STYLE.md habit 7)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
+__all__ = ["DIRECTIONS", "Direction", "StructureSpec", "json_schema"]
 
 
 class Material(_Strict):
@@ -178,6 +172,9 @@ class StructureSpec(_Strict):
     loads: list[Load] = Field(default_factory=list, description="External nodal loads w [N].")
     integrity: Integrity = Field(description="Minimum tendon force and safety factors.")
     checks: Checks = Field(default_factory=Checks, description="Switches of geometric checks.")
+    plan: PlanSpec | None = Field(
+        None, description="The shape change for `tenscli plan` (may also come from a separate plan file)."
+    )
 
 
 def json_schema() -> dict[str, Any]:

@@ -45,6 +45,7 @@ class ForceState:
     dx: np.ndarray
     dmu: np.ndarray
     residual: float
+    regular: bool
 
 
 def _projectors(P: np.ndarray, elements: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -56,6 +57,22 @@ def _projectors(P: np.ndarray, elements: np.ndarray) -> tuple[np.ndarray, np.nda
     return Q, u
 
 
+def _solver(K: np.ndarray):
+    """A solve with K: LU when K is regular (unique multipliers), else the pseudo-inverse."""
+    import scipy.linalg
+
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+        lu = scipy.linalg.lu_factor(K, check_finite=False)
+    pivots = np.abs(np.diag(lu[0]))
+    if pivots.min() > 1e-12 * pivots.max():
+        return (lambda rhs: scipy.linalg.lu_solve(lu, rhs, check_finite=False)), True
+    Kp = np.linalg.pinv(K, rcond=1e-12)
+    return (lambda rhs: Kp @ rhs), False
+
+
 def force_state(structure: Structure, P: np.ndarray, active: np.ndarray, free: np.ndarray, case: str = "gravity") -> ForceState:
     """F*(p) on ``active`` and its derivatives with respect to the coordinates ``free`` (flat indices)."""
     problem = statics_problem(structure, P, case)
@@ -64,8 +81,8 @@ def force_state(structure: Structure, P: np.ndarray, active: np.ndarray, free: n
     n_el = structure.n_tendons + structure.n_bars
     K = kkt_matrix(problem, active)
     rhs = np.concatenate([np.zeros(nx), problem.b, problem.alpha[active]])
-    Kp = np.linalg.pinv(K, rcond=1e-12)
-    z = Kp @ rhs
+    solve, regular = _solver(K)
+    z = solve(rhs)
     x, nu = z[:nx], z[nx:]
     lam = nu[: n * dim].reshape(n, dim)
     F = x[:n_el]
@@ -90,7 +107,7 @@ def force_state(structure: Structure, P: np.ndarray, active: np.ndarray, free: n
     dK_z = np.zeros((K.shape[0], free.size))
     dK_z[:n_el] = -G2
     dK_z[nx : nx + n * dim] = G1
-    dz = -Kp @ dK_z
+    dz = -solve(dK_z)
     scale = problem.scale
     n_lam = n * dim
     residual = float(np.linalg.norm(K @ z - rhs) / max(np.linalg.norm(rhs), 1e-300))
@@ -100,4 +117,5 @@ def force_state(structure: Structure, P: np.ndarray, active: np.ndarray, free: n
         dx=dz[:nx] * scale,
         dmu=dz[nx + n_lam :],
         residual=residual,
+        regular=regular,
     )

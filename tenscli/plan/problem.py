@@ -48,7 +48,7 @@ class Block:
     name: str
     values: np.ndarray
     jacobian: np.ndarray
-    labels: tuple[str, ...]
+    labels: np.ndarray  # object array of str, one per row
 
 
 @dataclass
@@ -139,10 +139,18 @@ class PlanContext:
                 self.expressions.append(compile_expression(text, n, dim))
             except ExpressionError as exc:
                 raise StructureError(f"{'.'.join(map(str, loc_prefix))}.shape_constraints[{i}]: {exc}") from None
+        self.tendon_labels = np.array([self.tendon_label(i) for i in range(s.n_tendons)], dtype=object)
+        self.bar_labels = np.array([self.bar_label(i) for i in range(s.n_bars)], dtype=object)
+        self.element_labels = np.concatenate([self.tendon_labels, self.bar_labels])
+        self.pair_labels = np.array(
+            [f"{self.element_labels[a]} / {self.element_labels[b]}" for a, b in self.pairs], dtype=object
+        )
         self.shape_nodes: list[tuple[int, float]] = []
         if plan.shape is not None:
             for row in plan.shape.rows:
                 self.shape_nodes += [(node - 1, row.offset) for node in row.nodes]
+        self.shape_labels = np.array([f"node {i + 1}" for i, _ in self.shape_nodes], dtype=object)
+        self.expression_labels = np.array([f"'{e.text}'" for e in self.expressions], dtype=object)
 
     # -- helpers -------------------------------------------------------------------
     def positions(self, z: np.ndarray) -> np.ndarray:
@@ -270,42 +278,42 @@ class PlanContext:
         F = fs.x[: n_t + n_b]
         dF = dx[: n_t + n_b]
         eq = [Block("bar length (3.18)", (L_b - self.L_b0) / self.L_b0, dL_b / self.L_b0[:, None],
-                    tuple(self.bar_label(i) for i in range(n_b)))]
+                    self.bar_labels)]
         r, G = self.shape_residuals(P, k)
         if r.size:
             eq.append(Block("shape (5.1)", r / self.length_scale, (G @ T) / self.length_scale,
-                            tuple(f"node {i + 1}" for i, _ in self.shape_nodes)))
+                            self.shape_labels))
         if self.expressions:
             p_flat = P.reshape(-1)
             vals, grads = zip(*(e.evaluate(p_flat, k, k / self.steps) for e in self.expressions))
             eq.append(Block("shape expression (3.17)", np.array(vals), np.array(grads) @ T,
-                            tuple(f"'{e.text}'" for e in self.expressions)))
+                            self.expression_labels))
         alpha = s.min_tendon_force
         inactive = ~active
         ineq = [
             Block("minimum tendon length (3.19)", (L_t - self.L_min) / self.L_min - SAFETY, dL_t / self.L_min,
-                  tuple(self.tendon_label(i) for i in range(n_t))),
+                  self.tendon_labels),
             Block("integrity F_t >= alpha (2.59)", (F[:n_t][inactive] - alpha[inactive]) / alpha[inactive] - SAFETY,
-                  dF[:n_t][inactive] / alpha[inactive, None], tuple(self.tendon_label(i) for i in np.flatnonzero(inactive))),
+                  dF[:n_t][inactive] / alpha[inactive, None], self.tendon_labels[inactive]),
             Block("integrity multiplier (active set)", fs.mu / mu_scale, (fs.dmu @ Tf) / mu_scale,
-                  tuple(self.tendon_label(i) for i in np.flatnonzero(active))),
+                  self.tendon_labels[active]),
             Block("tendon yield (3.12)", (self.tendon_max - F[:n_t]) / self.tendon_max - SAFETY,
-                  -dF[:n_t] / self.tendon_max[:, None], tuple(self.tendon_label(i) for i in range(n_t))),
+                  -dF[:n_t] / self.tendon_max[:, None], self.tendon_labels),
             Block("bar buckling/yield (3.13)-(3.14)", (F[n_t:] - self.bar_min) / -self.bar_min - SAFETY,
-                  dF[n_t:] / -self.bar_min[:, None], tuple(self.bar_label(i) for i in range(n_b))),
+                  dF[n_t:] / -self.bar_min[:, None], self.bar_labels),
             Block("bar tensile yield", (self.bar_max - F[n_t:]) / self.bar_max - SAFETY,
-                  -dF[n_t:] / self.bar_max[:, None], tuple(self.bar_label(i) for i in range(n_b))),
+                  -dF[n_t:] / self.bar_max[:, None], self.bar_labels),
         ]
         needs_condition = self.max_condition is not None or self.plan.objective.manipulability > 0
         cond, dcond = self.condition_numbers(P) if needs_condition else (np.zeros(0), np.zeros((0, P.size)))
         if self.max_condition is not None:
             ineq.append(Block("manipulability (3.1)", (self.max_condition - cond) / self.max_condition - SAFETY,
                               -(dcond @ T) / self.max_condition,
-                              tuple(self.bar_label(i) for i in self.condition_bars)))
+                              self.bar_labels[self.condition_bars]))
         if self.collision and watch.size:
             clr, dclr = self.clearances(P, watch)
             rsum = self.radii[self.pairs[watch, 0]] + self.radii[self.pairs[watch, 1]]
             ineq.append(Block("collision (3.2)", clr / rsum - SAFETY, (dclr @ T) / rsum[:, None],
-                              tuple(f"{self.element_label(a)} / {self.element_label(b)}" for a, b in self.pairs[watch])))
+                              self.pair_labels[watch]))
         return StepEval(P=P, L_t=L_t, dL_t=dL_t, F=F, dF=dF, forces=fs, eq=eq, ineq=ineq,
                         condition=cond, dcondition=dcond @ T)

@@ -120,7 +120,7 @@ def _force_change_block(ctx: PlanContext, ev: StepEval, F_prev: np.ndarray, dF_p
         return None
     d = (ev.F - F_prev) / ctx.delta_F
     J = ev.dF / ctx.delta_F
-    labels = tuple(ctx.element_label(e) for e in range(d.size))
+    labels = ctx.element_labels
     up = Block("maximum force change (3.15)", 1.0 - d - 1e-9, -J, labels)
     down = Block("minimum force change (3.15)", 1.0 + d - 1e-9, J, labels)
     return up, down, (-(dF_prev / ctx.delta_F) if dF_prev is not None else None)
@@ -138,7 +138,7 @@ def _nonconstant(block: Block) -> Block:
     keep = np.any(block.jacobian != 0, axis=1)
     if keep.all():
         return block
-    return Block(block.name, block.values[keep], block.jacobian[keep], tuple(l for l, k in zip(block.labels, keep) if k))
+    return Block(block.name, block.values[keep], block.jacobian[keep], block.labels[keep])
 
 
 def _violations(blocks_eq: list[Block], blocks_in: list[Block], limit: int = 4) -> list[str]:

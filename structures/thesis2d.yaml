@@ -65,3 +65,28 @@ integrity:
   safety_factors: {tendon_yield: 0.7, bar_buckling: 0.7, bar_yield: 0.7}
 checks:
   collision: false   # planar: elements overlap by construction (Section 5.1.1)
+
+# The shape change of Section 5.1 (53 operating points). The thesis gives no values
+# for h and x0..x3; these make the right end rise by 5 cm while the second-order shape
+# travels from right to left at a constant Delta x of 1 cm (x0: 1.20 m -> 0.68 m).
+plan:
+  steps: 52
+  shape:
+    kind: second_order
+    height: 0.05                          # h [m]
+    breakpoints: [1.20, 1.35, 1.55, 1.70]  # x0..x3 at step 0 [m]
+    step: -0.01                           # Delta x [m]
+    baseline: 0.0
+    along: x
+    across: y
+    rows:
+      - {nodes: [1, 3, 5, 7, 9, 11], offset: 0.0}    # bottom row on the curve
+      - {nodes: [2, 4, 6, 8, 10, 12], offset: 0.25}  # top row 0.25 m above it
+  desired_positions:                      # Section 5.1.1: nodes 11 and 12 held in x
+    - {node: 11, fixed: [x]}
+    - {node: 12, fixed: [x]}
+  objective: {control_effort: 1.0}        # Eq. (3.20)
+  constraints:
+    min_tendon_length: 0.05               # L_t,min [m]
+    max_force_change: {fraction_of_max_tendon_force: 0.10}
+    collision: false                      # planar (Section 5.1.1)

@@ -157,3 +157,16 @@ def read_artifact(path: str | Path, stage: str | None = None) -> Artifact:
 
         f.visititems(visit)
     return Artifact(path=str(path), stage=found, attrs=attrs, data=data, units=units)
+
+
+def structure_datasets(structure) -> dict[str, Dataset]:
+    """The ``structure/*`` datasets every artifact carries (the structure in array form)."""
+    one_based = {"numbering": "1-based"}
+    s = structure
+    return {
+        "structure/nodes": Dataset(s.nodes, "m", "nodal positions p of the structure file, row i is node i+1"),
+        "structure/tendons": Dataset(s.tendons + 1, "1", "S_t: start and end node of each tendon", one_based),
+        "structure/bars": Dataset(s.bars + 1, "1", "S_b: start and end node of each bar", one_based),
+        "structure/supported": Dataset(s.supported.astype(np.int8), "1", "1 where a nodal direction is fixed"),
+        "structure/bar_masses": Dataset(s.bar_masses, "kg", "bar masses rho A_b L_b"),
+    }

@@ -108,6 +108,89 @@ def statics(
               EXIT_LIMIT_VIOLATED)
 
 
+def _progress(quiet: bool):
+    """A one-line progress display on stderr, only on a terminal and without --quiet."""
+    if quiet or not sys.stderr.isatty():
+        return None
+
+    def show(phase: str, k: int, n: int) -> None:
+        sys.stderr.write(f"\r{phase} {k}/{n}" + ("\n" if k == n else ""))
+        sys.stderr.flush()
+
+    return show
+
+
+def _load_structure_input(path: Path):
+    """A structure file, or an artifact that carries one; returns (spec, path, sha256, upstream)."""
+    from tenscli.artifacts import read_artifact
+    from tenscli.model.load import load_structure
+    from tenscli.model.spec import StructureSpec
+
+    try:
+        with open(path, "rb") as fh:
+            is_hdf5 = fh.read(8) == b"\x89HDF\r\n\x1a\n"
+    except OSError:
+        is_hdf5 = False
+    if is_hdf5:
+        art = read_artifact(path, "statics")
+        spec = StructureSpec.model_validate_json(art.structure_json)
+        return spec, art.attrs["input_path"], art.attrs["input_sha256"], (art.provenance_entry(),)
+    loaded = load_structure(path)
+    return loaded.spec, loaded.path, loaded.sha256, ()
+
+
+@app.command()
+@guarded
+def plan(
+    structure: Path = typer.Argument(..., help="Structure file (YAML), or a statics artifact.", show_default=False),
+    plan_file: Optional[Path] = typer.Argument(None, help="Plan file (YAML); default: the structure's plan section."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the plan artifact (HDF5) here."),
+    whole_trajectory: Optional[bool] = typer.Option(
+        None, "--whole-trajectory/--step-by-step", help="Also optimise all steps jointly (default: as the plan says)."
+    ),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress or warnings on stderr."),
+) -> None:
+    """Reference trajectory of a shape change (Section 3.4.4): p_ref, F_ref, L_t0,ref per step.
+
+    Example: tenscli plan structures/thesis2d.yaml -o build/plan.h5
+
+    Exit 3 when a step is infeasible: the message names the step and the
+    constraints; the feasible prefix is still written, marked complete = 0.
+    """
+    from tenscli.artifacts import Provenance, write_artifact
+    from tenscli.errors import StructureError
+    from tenscli.model.load import load_plan
+    from tenscli.model.structure import Structure
+    from tenscli.plan.solve import PlanInfeasibleError
+    from tenscli.plan.stage import plan_attrs, plan_datasets, plan_summary, run_plan
+    from tenscli.report import format_plan
+
+    spec, input_path, input_sha, upstream = _load_structure_input(structure)
+    if plan_file is not None:
+        loaded_plan = load_plan(plan_file, spec)
+        plan_spec, plan_source = loaded_plan.plan, {"path": loaded_plan.path, "sha256": loaded_plan.sha256}
+    elif spec.plan is not None:
+        plan_spec, plan_source = spec.plan, {"path": input_path, "sha256": input_sha, "section": "plan"}
+    else:
+        raise StructureError(f"{structure}: no plan: give a plan file or a 'plan' section in the structure file")
+    model = Structure.from_spec(spec)
+    failure = None
+    try:
+        result = run_plan(model, plan_spec, whole_trajectory, _progress(quiet))
+    except PlanInfeasibleError as exc:
+        failure, result = exc, exc.partial
+    provenance = Provenance(input_path, input_sha, spec.model_dump_json(), upstream + ({"stage": "plan-input", **plan_source},))
+    if result is not None:
+        summary = plan_summary(result)
+        summary["input"] = {"path": input_path, "sha256": input_sha, "plan": plan_source}
+        typer.echo(json.dumps(summary, indent=2) if as_json else format_plan(summary))
+        if output is not None:
+            write_artifact(output, stage="plan", provenance=provenance, datasets=plan_datasets(result), attrs=plan_attrs(result))
+    if failure is not None:
+        _fail(str(failure), EXIT_INFEASIBLE)
+
+
 @app.command()
 @guarded
 def validate(structure: Path = typer.Argument(..., help="Structure file (YAML).", show_default=False)) -> None:

@@ -48,3 +48,24 @@ def format_statics(summary: dict) -> str:
     else:
         lines.append("  collision: not checked")
     return "\n".join(lines)
+
+
+def format_plan(summary: dict) -> str:
+    """The compact plan report: objectives, the most loaded tendons, the tightest margins."""
+    s = summary
+    lines = [
+        f"{s['structure']}: plan of {s['operating_points']} operating points ({'complete' if s['complete'] else 'PARTIAL'}), mode {s['mode']}",
+        f"  objective, Eq. (3.20): step by step {s['objective_step_by_step [m^2]']:.6e} m^2"
+        + (f", whole trajectory {s['objective_whole_trajectory [m^2]']:.6e} m^2" if s["objective_whole_trajectory [m^2]"] is not None else ""),
+        f"  whole trajectory: {s['whole_trajectory']}",
+        "  largest tendon forces: " + ", ".join(f"{t['nodes'][0]}-{t['nodes'][1]} {t['max_force [N]']:.1f} N" for t in s["largest_tendon_forces"]),
+        f"  bar condition numbers: {s['condition_number_range [1]'][0]:.3f} .. {_fmt(s['condition_number_range [1]'][1], '.3f')}",
+        f"  active-set switches: {s['active_set_switches']}, planner vs statics re-solve: {s['max_force_mismatch [1]']:.1e}",
+        "  tightest margins (>= 0 holds):",
+    ]
+    for name, m in s["tightest_margins"].items():
+        unit = next(k for k in m if k.startswith("margin"))
+        lines.append(f"    {name:<18} {m[unit]:12.5g} {unit[7:]:<5} at step {m['step']:>3}  {m['where']}")
+    if s.get("failure"):
+        lines.append(f"  failure: {s['failure']}")
+    return "\n".join(lines)

@@ -299,6 +299,7 @@ def solve_statics(structure: Structure, case: str = GRAVITY, P: np.ndarray | Non
             float("nan"), float("nan"), np.zeros(n_t, bool), nan_t, float("nan"), short, nx - rank,
         )
     xs, active, mu, kkt = _polish(problem, x)
+    xs[np.flatnonzero(active)] = problem.alpha[active]  # held at alpha by the KKT system; drop rounding
     forces = xs * problem.scale
     residual = problem.M @ xs - problem.b
     reactions = np.zeros(structure.supported.size)
@@ -570,16 +571,11 @@ def statics_summary(report: StaticsReport) -> dict:
 
 def statics_datasets(report: StaticsReport) -> dict:
     """The datasets of a statics artifact (layout documented in the README)."""
-    from tenscli.artifacts import Dataset
+    from tenscli.artifacts import Dataset, structure_datasets
 
     s = report.structure
     one_based = {"numbering": "1-based"}
-    out = {
-        "structure/nodes": Dataset(s.nodes, "m", "nodal positions p, row i is node i+1"),
-        "structure/tendons": Dataset(s.tendons + 1, "1", "S_t: start and end node of each tendon", one_based),
-        "structure/bars": Dataset(s.bars + 1, "1", "S_b: start and end node of each bar", one_based),
-        "structure/supported": Dataset(s.supported.astype(np.int8), "1", "1 where a nodal direction is fixed"),
-        "structure/bar_masses": Dataset(s.bar_masses, "kg", "bar masses rho A_b L_b"),
+    out = structure_datasets(s) | {
         "lengths/tendons": Dataset(report.tendon_lengths, "m", "tendon lengths L_t, Eq. (2.4)"),
         "lengths/bars": Dataset(report.bar_lengths, "m", "bar lengths L_b, Eq. (2.5)"),
         "limits/min_tendon_force": Dataset(s.min_tendon_force, "N", "alpha, Eq. (2.45)/(2.59)"),

@@ -101,9 +101,9 @@ def _line_of(root: yaml.Node | None, loc: Loc) -> int | None:
     return line
 
 
-def _model_at(loc: Loc) -> type[BaseModel] | None:
+def _model_at(loc: Loc, root_model: type[BaseModel] = StructureSpec) -> type[BaseModel] | None:
     """The spec model that owns the mapping at ``loc``, for suggesting a misspelt key."""
-    annotation: Any = StructureSpec
+    annotation: Any = root_model
     for part in loc:
         annotation = _unwrap(annotation, part)
         if annotation is None:
@@ -136,13 +136,13 @@ def _unwrap(annotation: Any, part: str | int | None) -> Any:
     return None
 
 
-def _describe(error: dict[str, Any]) -> tuple[Loc, str]:
+def _describe(error: dict[str, Any], root_model: type[BaseModel] = StructureSpec) -> tuple[Loc, str]:
     """A readable location and sentence for one pydantic error."""
     loc: Loc = tuple(error["loc"])
     kind = error["type"]
     if kind == "extra_forbidden":
         key = str(loc[-1])
-        model = _model_at(loc[:-1])
+        model = _model_at(loc[:-1], root_model)
         known = sorted(model.model_fields) if model else []
         close = difflib.get_close_matches(key, known, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else (f" (known keys: {', '.join(known)})" if known else "")
@@ -164,10 +164,21 @@ def _error(path: str, root: yaml.Node | None, loc: Loc, message: str) -> Structu
     return StructureError(f"{where}: {field}: {message}" if field else f"{where}: {message}")
 
 
-def parse_structure_text(text: str, path: str = "<string>") -> StructureSpec:
-    """Parse and validate a structure file's text; raise :class:`StructureError` on any problem."""
-    from tenscli.model.structure import check_topology, TopologyProblem
+def _read(path: str | Path, what: str) -> tuple[str, str]:
+    """A file's text and SHA-256, or a StructureError naming it."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise StructureError(f"{path}: cannot read {what}: {exc.strerror}") from None
+    try:
+        return raw.decode("utf-8"), hashlib.sha256(raw).hexdigest()
+    except UnicodeDecodeError:
+        raise StructureError(f"{path}: not a UTF-8 text file") from None
 
+
+def _parse(text: str, path: str, model: type[BaseModel], what: str) -> tuple[Any, yaml.Node]:
+    """YAML text -> validated ``model`` instance and the YAML node tree (for line numbers)."""
     try:
         root = yaml.compose(text, Loader=_UniqueKeyLoader)
         data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
@@ -177,32 +188,61 @@ def parse_structure_text(text: str, path: str = "<string>") -> StructureSpec:
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise StructureError(f"{where}: YAML syntax error: {problem}") from None
     if not isinstance(data, dict):
-        raise StructureError(f"{path}: expected a mapping of keys (name, dimension, nodes, ...) at the top level")
+        raise StructureError(f"{path}: expected a mapping of keys ({what}) at the top level")
     try:
-        spec = StructureSpec.model_validate(data)
+        return model.model_validate(data), root
     except ValidationError as exc:
         # A misspelt key also makes the right key "missing": report the misspelling first.
         errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
-        loc, message = _describe(errors[0])
+        loc, message = _describe(errors[0], model)
         more = f" (+{len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})" if len(errors) > 1 else ""
         raise _error(path, root, loc, message + more) from None
+
+
+def _check_plan(plan, spec: StructureSpec, path: str, root, prefix: tuple) -> None:
+    from tenscli.model.structure import Structure, TopologyProblem
+    from tenscli.plan.check import check_plan
+
+    try:
+        check_plan(plan, Structure.from_spec(spec))
+    except TopologyProblem as exc:
+        raise _error(path, root, prefix + exc.loc, exc.message) from None
+
+
+def parse_structure_text(text: str, path: str = "<string>") -> StructureSpec:
+    """Parse and validate a structure file's text; raise :class:`StructureError` on any problem."""
+    from tenscli.model.structure import TopologyProblem, check_topology
+
+    spec, root = _parse(text, path, StructureSpec, "name, dimension, nodes, ...")
     try:
         check_topology(spec)
     except TopologyProblem as exc:
         raise _error(path, root, exc.loc, exc.message) from None
+    if spec.plan is not None:
+        _check_plan(spec.plan, spec, path, root, ("plan",))
     return spec
 
 
 def load_structure(path: str | Path) -> LoadedSpec:
     """Read, hash and validate a structure file (Section 2.2 topology and geometry rules)."""
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise StructureError(f"{path}: cannot read structure file: {exc.strerror}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise StructureError(f"{path}: not a UTF-8 text file") from None
-    spec = parse_structure_text(text, str(path))
-    return LoadedSpec(spec=spec, path=str(path), sha256=hashlib.sha256(raw).hexdigest())
+    text, digest = _read(path, "structure file")
+    return LoadedSpec(spec=parse_structure_text(text, str(path)), path=str(path), sha256=digest)
+
+
+@dataclass(frozen=True)
+class LoadedPlan:
+    """A validated plan and where it came from (a plan file, or the structure file's plan section)."""
+
+    plan: Any
+    path: str
+    sha256: str
+
+
+def load_plan(path: str | Path, spec: StructureSpec) -> LoadedPlan:
+    """Read and validate a separate plan file against the structure ``spec``."""
+    from tenscli.plan.spec import PlanSpec
+
+    text, digest = _read(path, "plan file")
+    plan, root = _parse(text, str(path), PlanSpec, "steps, shape, constraints, ...")
+    _check_plan(plan, spec, str(path), root, ())
+    return LoadedPlan(plan=plan, path=str(path), sha256=digest)

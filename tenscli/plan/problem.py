@@ -262,6 +262,21 @@ class PlanContext:
         return self.tendon_label(e) if e < nt else self.bar_label(e - nt)
 
     # -- one step -------------------------------------------------------------------
+    def equality_blocks(self, k: int, P: np.ndarray) -> list[Block]:
+        """Bar lengths (3.18), the shape (5.1) and shape expressions (3.17) at step k, Jacobians w.r.t. z."""
+        s, T = self.structure, self.T
+        L_b = element_lengths(P, s.bars)
+        dL_b = length_jacobian(P, s.bars) @ T
+        eq = [Block("bar length (3.18)", (L_b - self.L_b0) / self.L_b0, dL_b / self.L_b0[:, None], self.bar_labels)]
+        r, G = self.shape_residuals(P, k)
+        if r.size:
+            eq.append(Block("shape (5.1)", r / self.length_scale, (G @ T) / self.length_scale, self.shape_labels))
+        if self.expressions:
+            p_flat = P.reshape(-1)
+            vals, grads = zip(*(e.evaluate(p_flat, k, k / self.steps) for e in self.expressions))
+            eq.append(Block("shape expression (3.17)", np.array(vals), np.array(grads) @ T, self.expression_labels))
+        return eq
+
     def evaluate(self, k: int, z: np.ndarray, active: np.ndarray, watch: np.ndarray, mu_scale: float = 1.0) -> StepEval:
         """Values and exact Jacobians of every local block of step k at z."""
         s = self.structure
@@ -270,24 +285,12 @@ class PlanContext:
         n_t, n_b = s.n_tendons, s.n_bars
         L_t = element_lengths(P, s.tendons)
         dL_t = length_jacobian(P, s.tendons) @ T
-        L_b = element_lengths(P, s.bars)
-        dL_b = length_jacobian(P, s.bars) @ T
         fs = force_state(s, P, active, self.free)
         Tf = T[self.free]
         dx = fs.dx @ Tf
         F = fs.x[: n_t + n_b]
         dF = dx[: n_t + n_b]
-        eq = [Block("bar length (3.18)", (L_b - self.L_b0) / self.L_b0, dL_b / self.L_b0[:, None],
-                    self.bar_labels)]
-        r, G = self.shape_residuals(P, k)
-        if r.size:
-            eq.append(Block("shape (5.1)", r / self.length_scale, (G @ T) / self.length_scale,
-                            self.shape_labels))
-        if self.expressions:
-            p_flat = P.reshape(-1)
-            vals, grads = zip(*(e.evaluate(p_flat, k, k / self.steps) for e in self.expressions))
-            eq.append(Block("shape expression (3.17)", np.array(vals), np.array(grads) @ T,
-                            self.expression_labels))
+        eq = self.equality_blocks(k, P)
         alpha = s.min_tendon_force
         inactive = ~active
         ineq = [

@@ -221,7 +221,7 @@ def plan_steps(ctx: PlanContext, progress: Callable[[int, int], None] | None = N
     s = ctx.structure
     EA = s.tendon_youngs_modulus * s.tendon_area
     scales = _objective_scales(ctx)
-    P0 = ctx.positions(ctx.z0)
+    P0 = s.nodes.copy()  # step 0 is the initial shape, whatever values the desired positions take later
     first = solve_statics(s, GRAVITY, P0)
     if not first.feasible:
         raise PlanInfeasibleError(f"step 0 (the initial shape): {first.message}", None)
@@ -241,6 +241,22 @@ def _conditions(ctx: PlanContext, P: np.ndarray) -> np.ndarray:
     """Condition numbers of every bar (Section 3.1), monitored at each operating point."""
     s = ctx.structure
     return manipulability(P, s.tendons, s.bars, s.supported).condition_number
+
+
+def _equality_conflict(ctx: PlanContext, k: int, z: np.ndarray) -> list[str]:
+    """If the equalities alone (bar lengths, shape, held coordinates) cannot be met, say which."""
+    from scipy.optimize import least_squares
+
+    def residual(z):
+        return _stack([_nonconstant(b) for b in ctx.equality_blocks(k, ctx.positions(z))], z.size)
+
+    if not residual(z)[0].size:
+        return []
+    fit = least_squares(lambda z: residual(z)[0], z, jac=lambda z: residual(z)[1], xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    if np.max(np.abs(fit.fun)) < 1e-8:
+        return []
+    blocks = [_nonconstant(b) for b in ctx.equality_blocks(k, ctx.positions(fit.x))]
+    return ["the equalities cannot all hold"] + _violations(blocks, [])
 
 
 def _strongly_active(solution: StaticsSolution) -> np.ndarray:
@@ -291,8 +307,23 @@ def _advance(ctx: PlanContext, k: int, points: list, scales, EA) -> OperatingPoi
         c_eq = _stack(eqb, z.size)[0]
         c_in = _stack(inb, z.size)[0]
         feasible = (not c_eq.size or np.max(np.abs(c_eq)) < FEAS_TOL) and (not c_in.size or np.min(c_in) > -FEAS_TOL)
+        F_t = ev.F[: s.n_tendons]
+        mu = ev.forces.mu
+        mu_tol = max(1.0, float(np.max(np.abs(mu), initial=0.0)))
+        # Active set: a tendon reached alpha, or an active bound lost its multiplier. An infeasible
+        # end near such a switch is a switch too (SLSQP stops against the bound of the old set).
+        slack = 1e-7 if feasible else 1e-2
+        reached = (~active) & (F_t - alpha <= slack * alpha)
+        released = np.zeros_like(active)
+        released[np.flatnonzero(active)] = mu <= slack * mu_tol
+        options = [c for c in _valid_active_sets(ctx, ev.P, active, reached, released) if c.tobytes() not in tried]
         if not feasible:
-            worst = _violations(eqb, inb)
+            if options:
+                active = options[0]
+                tried.add(active.tobytes())
+                switches += 1
+                continue
+            worst = _equality_conflict(ctx, k, z) or _violations(eqb, inb)
             partial = _result(ctx, points, "step", complete=False, failed=k, failure=f"step {k}: no feasible shape")
             raise PlanInfeasibleError(
                 f"step {k} of {ctx.steps} infeasible ({str(res.message).strip()}): " + "; ".join(worst or ["no detail"]),
@@ -303,14 +334,8 @@ def _advance(ctx: PlanContext, k: int, points: list, scales, EA) -> OperatingPoi
             raise PlanInfeasibleError(f"step {k}: the statics re-solve is infeasible: {check.message}",
                                       _result(ctx, points, "step", complete=False, failed=k, failure=check.message))
         mismatch = float(np.max(np.abs(check.forces - ev.F)) / np.max(np.abs(check.forces)))
-        F_t = ev.F[: s.n_tendons]
-        reached = (~active) & (F_t - alpha <= 1e-7 * alpha)
-        mu = ev.forces.mu
-        released = np.zeros_like(active)
-        released[np.flatnonzero(active)] = mu <= 1e-7 * max(1.0, float(np.max(np.abs(mu), initial=0.0)))
         if not (reached.any() or released.any()) and mismatch < 1e-7:
             break
-        options = [c for c in _valid_active_sets(ctx, ev.P, active, reached, released) if c.tobytes() not in tried]
         if not options:
             if mismatch < 1e-7:
                 break  # on a boundary, but consistent with the QP: accept
@@ -330,3 +355,212 @@ def _advance(ctx: PlanContext, k: int, points: list, scales, EA) -> OperatingPoi
 def _result(ctx, points, mode, complete, failed=None, failure="", trajectory_objective=None, trajectory_status="not run"):
     total = float(sum(p.objective for p in points))
     return PlanResult(ctx, tuple(points), mode, total, trajectory_objective, trajectory_status, complete, failed, failure)
+
+
+class _Manifold:
+    """Step k's equality manifold near the step-by-step solution, parametrised by y.
+
+    ``z(y)`` solves ``c(z) = 0`` with ``z = z_bar + N y + J_bar^T w`` (N a basis
+    of the null space of the equality Jacobian J_bar at z_bar): Newton in w.
+    Differentiating ``c(z(y)) = 0`` gives the exact
+    ``dz/dy = N - J_bar^T (J J_bar^T)^-1 J N``.
+    """
+
+    def __init__(self, ctx: PlanContext, k: int, z_bar: np.ndarray):
+        self.ctx, self.k, self.z_bar = ctx, k, z_bar
+        c, J = self._eq(z_bar)
+        if J.shape[0]:
+            _, S, Vt = np.linalg.svd(J)
+            rank = int(np.sum(S > 1e-10 * S[0]))
+            self.N = Vt[rank:].T
+            self.Jt = J.T
+        else:
+            self.N = np.eye(z_bar.size)
+            self.Jt = np.zeros((z_bar.size, 0))
+        self.w = np.zeros(self.Jt.shape[1])
+
+    @property
+    def dim(self) -> int:
+        return self.N.shape[1]
+
+    def _eq(self, z):
+        return _stack([_nonconstant(b) for b in self.ctx.equality_blocks(self.k, self.ctx.positions(z))], z.size)
+
+    def __call__(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        base = self.z_bar + self.N @ y
+        w = self.w.copy()
+        for _ in range(20):
+            z = base + self.Jt @ w
+            c, J = self._eq(z)
+            if not c.size or np.max(np.abs(c)) < 1e-15:
+                break
+            w = w - np.linalg.solve(J @ self.Jt, c)
+        self.w = w
+        if not c.size:
+            return z, self.N
+        JN = J @ self.N
+        return z, self.N - self.Jt @ np.linalg.solve(J @ self.Jt, JN)
+
+
+def plan_trajectory(step_plan: PlanResult, progress: Callable[[int, int], None] | None = None) -> PlanResult:
+    """Optimise all steps jointly (the sum of Eq. 3.20), warm-started from ``step_plan``.
+
+    The equalities of each step (bar lengths, shape) are eliminated by
+    parametrising its equality manifold (:class:`_Manifold`), so SLSQP works on
+    the few remaining freedoms of all steps at once, under every inequality,
+    the force change (3.15) between consecutive steps included. The active
+    sets of the statics QP are those of the step-by-step plan; the integrity
+    rows keep them valid.
+
+    Returns the joint plan when it is feasible, verified and not worse than the
+    step-by-step plan; otherwise ``step_plan`` with ``trajectory_status`` saying why.
+    """
+    from scipy.optimize import minimize
+
+    ctx = step_plan.context
+    s = ctx.structure
+    EA = s.tendon_youngs_modulus * s.tendon_area
+    scales = _objective_scales(ctx)
+    base = step_plan.points
+    N = len(base) - 1
+    actives = [_strongly_active(p.statics) for p in base]
+    watches = [ctx.watch_pairs(p.P) for p in base]
+    manifolds = [None] + [_Manifold(ctx, k, base[k].z) for k in range(1, N + 1)]
+    offsets = np.cumsum([0] + [m.dim for m in manifolds[1:]])
+    mu_scales = [1.0]
+    for k in range(1, N + 1):
+        mu = ctx.evaluate(k, base[k].z, actives[k], watches[k]).forces.mu
+        mu_scales.append(max(1.0, float(np.max(np.abs(mu)))) if mu.size else 1.0)
+    L0, F0 = base[0].tendon_lengths, base[0].statics.forces
+    w = ctx.plan.objective
+
+    def evaluate_all(Y):
+        out = []
+        for k in range(1, N + 1):
+            z, dz = manifolds[k](Y[offsets[k - 1] : offsets[k]])
+            out.append((z, dz, ctx.evaluate(k, z, actives[k], watches[k], mu_scales[k])))
+        return out
+
+    memo = _Memo(evaluate_all)
+
+    def fun(Y):
+        evs = memo(Y)
+        f, g = 0.0, np.zeros(Y.size)
+        for k, (_, dz, ev) in enumerate(evs, start=1):
+            prev = evs[k - 2] if k > 1 else None
+            L_prev = L0 if prev is None else prev[2].L_t
+            F_prev = F0 if prev is None else prev[2].F
+            fk, gk = _step_objective(ctx, ev, L_prev, F_prev, scales)
+            f += fk
+            g[offsets[k - 1] : offsets[k]] += gk @ dz
+            if prev is not None:  # the same term through the previous step
+                gp = np.zeros(prev[2].dL_t.shape[1])
+                if w.control_effort:
+                    gp -= w.control_effort * 2 * ((ev.L_t - prev[2].L_t) @ prev[2].dL_t) / scales[0]
+                if w.force_changes:
+                    gp -= w.force_changes * 2 * ((ev.F - prev[2].F) @ prev[2].dF) / scales[1]
+                g[offsets[k - 2] : offsets[k - 1]] += gp @ prev[1]
+        return f, g
+
+    def inequalities(Y):
+        evs = memo(Y)
+        values, jac = [], []
+        for k, (_, dz, ev) in enumerate(evs, start=1):
+            v, J = _stack(list(ev.ineq), dz.shape[0])
+            rows = np.zeros((v.size, Y.size))
+            rows[:, offsets[k - 1] : offsets[k]] = J @ dz
+            values.append(v)
+            jac.append(rows)
+            if ctx.delta_F is not None:
+                prev = evs[k - 2] if k > 1 else None
+                F_prev = F0 if prev is None else prev[2].F
+                d = (ev.F - F_prev) / ctx.delta_F
+                Jk = (ev.dF @ dz) / ctx.delta_F
+                rows = np.zeros((2 * d.size, Y.size))
+                rows[: d.size, offsets[k - 1] : offsets[k]] = -Jk
+                rows[d.size :, offsets[k - 1] : offsets[k]] = Jk
+                if prev is not None:
+                    Jp = (prev[2].dF @ prev[1]) / ctx.delta_F
+                    rows[: d.size, offsets[k - 2] : offsets[k - 1]] = Jp
+                    rows[d.size :, offsets[k - 2] : offsets[k - 1]] = -Jp
+                values += [1.0 - d - 1e-9, 1.0 + d - 1e-9]
+                jac.append(rows)
+        return np.concatenate(values), np.vstack(jac)
+
+    Y = np.zeros(offsets[-1])
+    f0 = fun(Y)[0]
+    keep = inequalities(Y)[0] < 0.5  # screening: rows within half their scale of the bound
+    for _ in range(4):
+        sel = np.flatnonzero(keep)
+        res = minimize(fun, Y, jac=True, method="SLSQP",
+                       constraints=[{"type": "ineq", "fun": lambda Y: inequalities(Y)[0][sel],
+                                     "jac": lambda Y: inequalities(Y)[1][sel]}],
+                       options={"maxiter": 300, "ftol": 1e-10 * max(f0, 1e-300)})
+        Y = res.x
+        values = inequalities(Y)[0]
+        missed = (values < 0) & ~keep
+        if not missed.any():
+            break
+        keep |= values < 0.5
+    status = str(res.message).strip()
+    evs = memo(res.x)
+    points = [base[0]]
+    for k, (z, _, ev) in enumerate(evs, start=1):
+        check = solve_statics(s, GRAVITY, ev.P)
+        if not check.feasible:
+            return _keep(step_plan, f"joint solution rejected: statics infeasible at step {k}")
+        mismatch = float(np.max(np.abs(check.forces - ev.F)) / np.max(np.abs(check.forces)))
+        points.append(OperatingPoint(k, z, ev.P, check, ev.L_t, rest_lengths(ev.L_t, check.tendon_forces, EA),
+                                     _conditions(ctx, ev.P), control_effort(ev.L_t, points[-1].tendon_lengths),
+                                     int(res.nit), 0, status, mismatch))
+        if progress:
+            progress(k, N)
+    joint = _result(ctx, points, "trajectory", complete=True)
+    problems = verify_plan(joint)
+    if problems:
+        return _keep(step_plan, f"joint solution rejected ({status}): {problems[0]}")
+    if max(p.model_mismatch for p in points) > 1e-6:
+        return _keep(step_plan, "joint solution rejected: the statics re-solve gives other forces")
+    if joint.step_objective > step_plan.step_objective:
+        return _keep(step_plan, f"joint solution not better ({joint.step_objective:.6g} > {step_plan.step_objective:.6g} m^2)")
+    return PlanResult(ctx, joint.points, "trajectory", step_plan.step_objective, joint.step_objective,
+                      f"accepted ({status}, {res.nit} iterations)", True)
+
+
+def _keep(step_plan: PlanResult, why: str) -> PlanResult:
+    return PlanResult(step_plan.context, step_plan.points, "step", step_plan.step_objective, None, why, True)
+
+
+def verify_plan(plan: PlanResult, tol: float = 1e-9) -> list[str]:
+    """Independent check of every constraint at every operating point, from positions and re-solved forces."""
+    ctx = plan.context
+    s = ctx.structure
+    out = []
+    prev = None
+    for p in plan.points:
+        P = p.P
+        L_t = np.linalg.norm(P[s.tendons[:, 1]] - P[s.tendons[:, 0]], axis=1)
+        L_b = np.linalg.norm(P[s.bars[:, 1]] - P[s.bars[:, 0]], axis=1)
+        F = p.statics.forces
+        checks = {
+            "bar length (3.18)": np.max(np.abs(L_b - ctx.L_b0) / ctx.L_b0) <= 1e-10,
+            "joints and desired positions (3.16)": np.max(np.abs((P.reshape(-1) - ctx.c)[~np.any(ctx.T != 0, axis=1)])) <= 1e-10,
+            "minimum tendon length (3.19)": np.all(L_t >= ctx.L_min * (1 - tol)),
+            "integrity (2.59)": np.all(p.statics.tendon_forces >= s.min_tendon_force * (1 - tol)),
+            "tendon yield (3.12)": np.all(p.statics.tendon_forces <= ctx.tendon_max * (1 + tol)),
+            "bar buckling/yield (3.13)-(3.14)": np.all(p.statics.bar_forces >= ctx.bar_min * (1 + tol)),
+        }
+        if p.k > 0:
+            r, _ = ctx.shape_residuals(P, p.k)
+            checks["shape (5.1)"] = not r.size or np.max(np.abs(r)) <= 1e-8
+            if ctx.delta_F is not None:
+                checks["force change (3.15)"] = np.max(np.abs(F - prev)) <= ctx.delta_F * (1 + tol)
+        if ctx.max_condition is not None:
+            checks["manipulability (3.1)"] = np.all(p.condition[ctx.condition_bars] <= ctx.max_condition * (1 + tol))
+        if ctx.collision:
+            from tenscli.checks.collision import collisions
+
+            checks["collision (3.2)"] = not collisions(P, s.elements, ctx.radii).colliding.any()
+        out += [f"step {p.k}: {name} violated" for name, ok in checks.items() if not ok]
+        prev = F
+    return out

@@ -1,0 +1,76 @@
+"""Whole-structure rules of a plan section: every node, bar and direction it names must exist."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tenscli.model.base import DIRECTIONS
+from tenscli.model.structure import Structure, TopologyProblem
+from tenscli.plan.expressions import ExpressionError, compile_expression
+from tenscli.plan.spec import PlanSpec
+
+
+def _node(node: int, structure: Structure, loc: tuple, what: str) -> None:
+    if not 1 <= node <= structure.n_nodes:
+        raise TopologyProblem(loc, f"{what}: node {node} is out of range; the structure has {structure.n_nodes} nodes")
+
+
+def _direction(direction: str, structure: Structure, loc: tuple, what: str) -> None:
+    if DIRECTIONS.index(direction) >= structure.dim:
+        raise TopologyProblem(loc, f"{what}: direction '{direction}' in a {structure.dim}-D structure")
+
+
+def check_plan(plan: PlanSpec, structure: Structure) -> None:
+    """Raise :class:`TopologyProblem` (location relative to the plan) for the first broken rule."""
+    dim = structure.dim
+    if plan.shape is not None:
+        shape = plan.shape
+        for key in ("along", "across"):
+            _direction(getattr(shape, key), structure, ("shape", key), f"shape.{key}")
+        seen: set[int] = set()
+        for r, row in enumerate(shape.rows):
+            for j, node in enumerate(row.nodes):
+                loc = ("shape", "rows", r, "nodes", j)
+                _node(node, structure, loc, "shape row")
+                if node in seen:
+                    raise TopologyProblem(loc, f"node {node} is on two shape rows")
+                seen.add(node)
+    held: set[tuple[int, str]] = set()
+    for i, d in enumerate(plan.desired_positions):
+        loc = ("desired_positions", i)
+        _node(d.node, structure, loc + ("node",), "desired position")
+        for direction in d.fixed:
+            _direction(direction, structure, loc + ("fixed",), f"desired position of node {d.node}")
+            if (d.node, direction) in held:
+                raise TopologyProblem(loc + ("fixed",), f"node {d.node} {direction} is held twice")
+            held.add((d.node, direction))
+        if d.value is not None and len(d.value) != len(d.fixed):
+            raise TopologyProblem(loc + ("value",), f"desired position of node {d.node}: {len(d.fixed)} directions but {len(d.value)} values")
+    for i, m in enumerate(plan.symmetry):
+        loc = ("symmetry", i)
+        _node(m.node, structure, loc + ("node",), "symmetry")
+        _node(m.image, structure, loc + ("image",), "symmetry")
+        if m.node == m.image:
+            raise TopologyProblem(loc + ("image",), f"node {m.node} cannot be its own mirror image")
+        for key in ("point", "normal"):
+            if len(getattr(m, key)) != dim:
+                raise TopologyProblem(loc + (key,), f"symmetry {key}: expected {dim} components")
+        normal = np.asarray(m.normal, float)
+        if np.linalg.norm(normal) == 0:
+            raise TopologyProblem(loc + ("normal",), "symmetry normal is zero")
+        if structure.supported[m.image - 1].any():
+            raise TopologyProblem(loc + ("image",), f"node {m.image} is supported; it cannot also be a mirror image")
+        n = normal / np.linalg.norm(normal)
+        p, q = structure.nodes[m.node - 1], structure.nodes[m.image - 1]
+        mirrored = p - 2 * ((p - np.asarray(m.point, float)) @ n) * n
+        if np.linalg.norm(mirrored - q) > 1e-9 * max(1.0, float(np.max(np.abs(structure.nodes)))):
+            raise TopologyProblem(loc, f"the initial shape is not symmetric: node {m.image} is not the mirror image of node {m.node}")
+    for i, text in enumerate(plan.shape_constraints):
+        try:
+            compile_expression(text, structure.n_nodes, dim)
+        except ExpressionError as exc:
+            raise TopologyProblem(("shape_constraints", i), str(exc)) from None
+    if plan.constraints.condition_bars is not None:
+        for j, b in enumerate(plan.constraints.condition_bars):
+            if not 1 <= b <= structure.n_bars:
+                raise TopologyProblem(("constraints", "condition_bars", j), f"bar {b} is out of range; the structure has {structure.n_bars} bars")

@@ -1,0 +1,171 @@
+"""The plan stage: run the planner, and turn its result into an artifact and a summary."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from tenscli.model.structure import Structure
+from tenscli.plan.problem import PlanContext
+from tenscli.plan.solve import PlanResult, plan_steps, plan_trajectory
+from tenscli.plan.spec import PlanSpec
+
+
+def run_plan(
+    structure: Structure,
+    plan: PlanSpec,
+    whole_trajectory: bool | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> PlanResult:
+    """The reference trajectory of ``plan`` (Section 3.4.4): step by step, then jointly if asked.
+
+    ``whole_trajectory`` overrides the plan's own switch. Raises
+    :class:`tenscli.plan.solve.PlanInfeasibleError` (with the feasible prefix)
+    when a step has no feasible shape.
+    """
+    ctx = PlanContext(structure, plan)
+    result = plan_steps(ctx, progress=(lambda k, n: progress("step", k, n)) if progress else None)
+    joint = plan.whole_trajectory if whole_trajectory is None else whole_trajectory
+    if joint:
+        result = plan_trajectory(result, progress=(lambda k, n: progress("trajectory", k, n)) if progress else None)
+    return result
+
+
+def _stack(points, fn) -> np.ndarray:
+    return np.array([fn(p) for p in points])
+
+
+def plan_margins(result: PlanResult) -> dict[str, np.ndarray]:
+    """Every constraint's margin per operating point (>= 0 where it holds), recomputed from p_ref and F_ref."""
+    from tenscli.checks.collision import collisions
+
+    ctx = result.context
+    s = ctx.structure
+    pts = result.points
+    F = _stack(pts, lambda p: p.statics.forces)
+    n_t = s.n_tendons
+    L_b = _stack(pts, lambda p: np.linalg.norm(p.P[s.bars[:, 1]] - p.P[s.bars[:, 0]], axis=1))
+    margins = {
+        "min_tendon_length": _stack(pts, lambda p: p.tendon_lengths) - ctx.L_min,
+        "integrity": F[:, :n_t] - s.min_tendon_force,
+        "tendon_yield": ctx.tendon_max - F[:, :n_t],
+        "bar_compression": F[:, n_t:] - ctx.bar_min,
+        "bar_length": -np.abs(L_b - ctx.L_b0),
+        "shape": -np.abs(_stack(pts, lambda p: ctx.shape_residuals(p.P, p.k)[0])) if ctx.shape_nodes else np.zeros((len(pts), 0)),
+    }
+    if ctx.delta_F is not None:
+        change = np.vstack([np.zeros((1, F.shape[1])), np.abs(np.diff(F, axis=0))])
+        margins["force_change"] = ctx.delta_F - change
+    if ctx.max_condition is not None:
+        margins["condition_number"] = ctx.max_condition - _stack(pts, lambda p: p.condition[ctx.condition_bars])
+    if ctx.collision:
+        margins["collision"] = _stack(pts, lambda p: collisions(p.P, s.elements, ctx.radii).min_clearance)
+    return margins
+
+
+MARGIN_UNITS = {
+    "min_tendon_length": ("m", "L_t - L_t,min, Eq. (3.19)"),
+    "integrity": ("N", "F_t* - alpha, Eq. (2.59)"),
+    "tendon_yield": ("N", "kappa A_t sigma_yield - F_t*, Eq. (3.12)"),
+    "bar_compression": ("N", "F_b* - max(-kappa F_buckling, -kappa F_yield), Eq. (3.13)-(3.14)"),
+    "bar_length": ("m", "-|L_b - L_b0|, Eq. (3.18)"),
+    "shape": ("m", "-|distance of each shape node from its curve|, Eq. (5.1)"),
+    "force_change": ("N", "Delta F - |F*_k - F*_k-1|, Eq. (3.15) (step 0: Delta F)"),
+    "condition_number": ("1", "bound - condition number of each constrained bar, Section 3.1"),
+    "collision": ("m", "smallest clearance (distance - r_1 - r_2) over all element pairs, Section 3.2"),
+}
+
+
+def plan_datasets(result: PlanResult) -> dict:
+    """The datasets of a plan artifact (layout in the README)."""
+    from tenscli.artifacts import Dataset, structure_datasets
+
+    ctx = result.context
+    s = ctx.structure
+    pts = result.points
+    out = structure_datasets(s) | {
+        "plan/step": Dataset(np.array([p.k for p in pts]), "1", "operating point index k (0: initial shape)"),
+        "plan/p_ref": Dataset(_stack(pts, lambda p: p.P), "m", "reference nodal positions p_ref[k], (K, n_nodes, dim)"),
+        "plan/tendon_forces": Dataset(_stack(pts, lambda p: p.statics.tendon_forces), "N", "F_t,ref[k]: statics QP (2.58) re-solved at p_ref[k]"),
+        "plan/bar_forces": Dataset(_stack(pts, lambda p: p.statics.bar_forces), "N", "F_b,ref[k], negative in compression"),
+        "plan/reactions": Dataset(_stack(pts, lambda p: p.statics.reactions), "N", "support reactions, (K, n_nodes, dim)"),
+        "plan/tendon_lengths": Dataset(_stack(pts, lambda p: p.tendon_lengths), "m", "L_t,ref[k], Eq. (2.4)"),
+        "plan/rest_lengths": Dataset(_stack(pts, lambda p: p.rest_lengths), "m", "L_t0,ref[k], Eq. (3.21)"),
+        "plan/objective": Dataset(_stack(pts, lambda p: p.objective), "m^2", "term k of Eq. (3.20): |L_t,k - L_t,k-1|^2"),
+        "plan/condition_numbers": Dataset(_stack(pts, lambda p: p.condition), "1", "condition number of every bar, Section 3.1"),
+        "plan/active": Dataset(_stack(pts, lambda p: p.statics.active.astype(np.int8)), "1", "1 where a tendon force equals alpha"),
+        "solver/iterations": Dataset(_stack(pts, lambda p: p.iterations), "1", "SLSQP iterations per step"),
+        "solver/active_set_switches": Dataset(_stack(pts, lambda p: p.active_switches), "1", "active-set switches of the statics QP per step"),
+        "solver/status": Dataset(np.array([p.status for p in pts]), "1", "optimiser message per step"),
+        "solver/force_mismatch": Dataset(_stack(pts, lambda p: p.model_mismatch), "1", "planner forces vs statics re-solve, max relative difference"),
+    }
+    for name, values in plan_margins(result).items():
+        unit, description = MARGIN_UNITS[name]
+        out[f"margins/{name}"] = Dataset(values, unit, f"margin per step, >= 0 where the constraint holds: {description}")
+    return out
+
+
+def plan_attrs(result: PlanResult) -> dict:
+    """Root attributes of a plan artifact."""
+    return {
+        "complete": int(result.complete),
+        "failed_step": -1 if result.failed_step is None else int(result.failed_step),
+        "failure": result.failure,
+        "mode": result.mode,
+        "step_objective_m2": result.step_objective,
+        "trajectory_objective_m2": np.nan if result.trajectory_objective is None else result.trajectory_objective,
+        "trajectory_status": result.trajectory_status,
+        "plan": result.context.plan.model_dump_json(),
+        "max_force_change_N": np.nan if result.context.delta_F is None else result.context.delta_F,
+    }
+
+
+def plan_summary(result: PlanResult) -> dict:
+    """JSON-ready summary: objectives, the most loaded tendons, the tightest margin of each constraint."""
+    ctx = result.context
+    s = ctx.structure
+    pts = result.points
+    F_t = _stack(pts, lambda p: p.statics.tendon_forces)
+    peak = F_t.max(axis=0)
+    largest = [
+        {"tendon": int(i + 1), "nodes": [int(a) for a in s.tendons[i] + 1], "max_force [N]": float(peak[i])}
+        for i in np.argsort(peak)[::-1][:4]
+    ]
+    tightest = {}
+    for name, values in plan_margins(result).items():
+        values = np.asarray(values, float).reshape(len(pts), -1)
+        if not values.size:
+            continue
+        k, j = np.unravel_index(np.argmin(values), values.shape)
+        unit = MARGIN_UNITS[name][0]
+        where = ""
+        if name in ("min_tendon_length", "integrity", "tendon_yield"):
+            where = ctx.tendon_label(int(j))
+        elif name in ("bar_compression", "bar_length"):
+            where = ctx.bar_label(int(j))
+        elif name == "force_change":
+            where = ctx.element_label(int(j))
+        elif name == "shape":
+            where = f"node {ctx.shape_nodes[int(j)][0] + 1}"
+        elif name == "condition_number":
+            where = ctx.bar_label(int(ctx.condition_bars[int(j)]))
+        tightest[name] = {f"margin [{unit}]": float(values[k, j]), "step": int(pts[k].k), "where": where}
+    cond = _stack(pts, lambda p: p.condition)
+    return {
+        "stage": "plan",
+        "structure": s.spec.name,
+        "complete": result.complete,
+        "operating_points": len(pts),
+        "mode": result.mode,
+        "objective_step_by_step [m^2]": result.step_objective,
+        "objective_whole_trajectory [m^2]": result.trajectory_objective,
+        "whole_trajectory": result.trajectory_status,
+        "max_force_change [N]": ctx.delta_F,
+        "largest_tendon_forces": largest,
+        "tightest_margins": tightest,
+        "condition_number_range [1]": [float(np.min(cond)), float(np.max(cond[np.isfinite(cond)])) if np.isfinite(cond).any() else None],
+        "active_set_switches": int(sum(p.active_switches for p in pts)),
+        "max_force_mismatch [1]": float(max(p.model_mismatch for p in pts)),
+        "failure": result.failure or None,
+    }

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tenscli.blas import single_threaded
 from tenscli.errors import InfeasibleError
 from tenscli.model.kinematics import element_lengths, element_vectors
 from tenscli.model.structure import Structure
@@ -424,6 +425,7 @@ class StaticsReport:
         return self.feasible and self.forces is not None and self.forces.within_limits and no_collision
 
 
+@single_threaded
 def analyse_statics(structure: Structure, P: np.ndarray | None = None) -> StaticsReport:
     """Statics of both cases, force limits, rest lengths, manipulability and collisions at ``P``."""
     from tenscli.checks.collision import collisions

@@ -203,14 +203,30 @@ def _solve_step(ctx: PlanContext, k: int, z0: np.ndarray, active: np.ndarray, L_
             blocks += [fc[0], fc[1]]
         return blocks
 
+    # Precondition: z = z0 + R w with R R^T the inverse of the Gauss-Newton Hessian of the
+    # objective at z0, so that SLSQP's quasi-Newton start (the identity) is close to the truth.
+    ev0 = memo(z0)
+    H = 2.0 * max(ctx.plan.objective.control_effort, 1e-3) * (ev0.dL_t.T @ ev0.dL_t) / scales[0]
+    H += (1e-3 * np.trace(H) / H.shape[0] + 1e-12) * np.eye(H.shape[0])
+    R = np.linalg.inv(np.linalg.cholesky(H)).T
+
+    def to_z(w):
+        return z0 + R @ w
+
     constraints = []
     if _stack(eq_blocks(z0), z0.size)[0].size:
-        constraints.append({"type": "eq", "fun": lambda z: _stack(eq_blocks(z), z.size)[0],
-                            "jac": lambda z: _stack(eq_blocks(z), z.size)[1]})
-    constraints.append({"type": "ineq", "fun": lambda z: _stack(in_blocks(z), z.size)[0],
-                        "jac": lambda z: _stack(in_blocks(z), z.size)[1]})
-    res = minimize(fun, z0, jac=True, method="SLSQP", constraints=constraints,
+        constraints.append({"type": "eq", "fun": lambda w: _stack(eq_blocks(to_z(w)), z0.size)[0],
+                            "jac": lambda w: _stack(eq_blocks(to_z(w)), z0.size)[1] @ R})
+    constraints.append({"type": "ineq", "fun": lambda w: _stack(in_blocks(to_z(w)), z0.size)[0],
+                        "jac": lambda w: _stack(in_blocks(to_z(w)), z0.size)[1] @ R})
+
+    def fun_w(w):
+        f, g = fun(to_z(w))
+        return f, g @ R
+
+    res = minimize(fun_w, np.zeros(z0.size), jac=True, method="SLSQP", constraints=constraints,
                    options={"maxiter": 500, "ftol": 1e-14})
+    res.x = to_z(res.x)
     z = _project(ctx, k, res.x, active, watch)
     ev = ctx.evaluate(k, z, active, watch, mu_scale)
     return z, res, ev, watch, eq_blocks(z), in_blocks(z)

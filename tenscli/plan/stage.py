@@ -6,12 +6,14 @@ from typing import Callable
 
 import numpy as np
 
+from tenscli.blas import single_threaded
 from tenscli.model.structure import Structure
 from tenscli.plan.problem import PlanContext
 from tenscli.plan.solve import PlanResult, plan_steps, plan_trajectory
 from tenscli.plan.spec import PlanSpec
 
 
+@single_threaded
 def run_plan(
     structure: Structure,
     plan: PlanSpec,

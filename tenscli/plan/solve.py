@@ -503,21 +503,39 @@ def plan_trajectory(step_plan: PlanResult, progress: Callable[[int, int], None] 
                 jac.append(rows)
         return np.concatenate(values), np.vstack(jac)
 
-    Y = np.zeros(offsets[-1])
-    f0 = fun(Y)[0]
-    keep = inequalities(Y)[0] < 0.5  # screening: rows within half their scale of the bound
+    # Precondition as in _solve_step: Y = R V with R R^T the inverse Gauss-Newton Hessian of the
+    # control effort, whose residuals L_k - L_k-1 couple neighbouring steps.
+    evs0 = memo(np.zeros(offsets[-1]))
+    Jr = np.zeros((N * s.n_tendons, offsets[-1]))
+    for k, (_, dz, ev) in enumerate(evs0, start=1):
+        rows = slice((k - 1) * s.n_tendons, k * s.n_tendons)
+        Jr[rows, offsets[k - 1] : offsets[k]] = ev.dL_t @ dz
+        if k > 1:
+            Jr[rows, offsets[k - 2] : offsets[k - 1]] = -(evs0[k - 2][2].dL_t @ evs0[k - 2][1])
+    H = 2.0 * max(w.control_effort, 1e-3) * (Jr.T @ Jr) / scales[0]
+    H += (1e-3 * np.trace(H) / H.shape[0] + 1e-12) * np.eye(H.shape[0])
+    R = np.linalg.inv(np.linalg.cholesky(H)).T
+
+    def fun_v(V):
+        f, g = fun(R @ V)
+        return f, g @ R
+
+    V = np.zeros(offsets[-1])
+    f0 = fun_v(V)[0]
+    keep = inequalities(R @ V)[0] < 0.5  # screening: rows within half their scale of the bound
     for _ in range(4):
         sel = np.flatnonzero(keep)
-        res = minimize(fun, Y, jac=True, method="SLSQP",
-                       constraints=[{"type": "ineq", "fun": lambda Y: inequalities(Y)[0][sel],
-                                     "jac": lambda Y: inequalities(Y)[1][sel]}],
+        res = minimize(fun_v, V, jac=True, method="SLSQP",
+                       constraints=[{"type": "ineq", "fun": lambda V: inequalities(R @ V)[0][sel],
+                                     "jac": lambda V: inequalities(R @ V)[1][sel] @ R}],
                        options={"maxiter": 300, "ftol": 1e-10 * max(f0, 1e-300)})
-        Y = res.x
-        values = inequalities(Y)[0]
+        V = res.x
+        values = inequalities(R @ V)[0]
         missed = (values < 0) & ~keep
         if not missed.any():
             break
         keep |= values < 0.5
+    res.x = R @ V
     status = str(res.message).strip()
     evs = memo(res.x)
     points = [base[0]]

@@ -152,10 +152,21 @@ def plan_summary(result: PlanResult) -> dict:
             where = f"node {ctx.shape_nodes[int(j)][0] + 1}"
         elif name == "condition_number":
             where = ctx.bar_label(int(ctx.condition_bars[int(j)]))
+        elif name == "collision":
+            from tenscli.checks.collision import collisions
+
+            report = collisions(pts[k].P, s.elements, ctx.radii)
+            a, b = report.pairs[int(np.argmin(report.clearance))]
+            where = f"{ctx.element_label(int(a))} / {ctx.element_label(int(b))}"
         tightest[name] = {f"margin [{unit}]": float(values[k, j]), "step": int(pts[k].k), "where": where}
     cond = _stack(pts, lambda p: p.condition)
+    collision_steps = []
+    if ctx.collision:
+        clearance = plan_margins(result)["collision"]
+        collision_steps = [int(pts[i].k) for i in np.flatnonzero(clearance <= 1e-9)]
     return {
         "stage": "plan",
+        "collision_active_steps": collision_steps,
         "structure": s.spec.name,
         "complete": result.complete,
         "operating_points": len(pts),

@@ -129,3 +129,25 @@ def test_plan_reads_a_statics_artifact(tmp_path):
     assert run_cli("statics", STRUCTURES / "cross2d.yaml", "-o", statics, "-q").returncode == 0
     result = run_cli("plan", statics, "-q")
     assert result.returncode == 2 and "no plan" in result.stderr
+
+
+@pytest.mark.slow
+def test_tower_bending_plan_with_active_collision(tmp_path):
+    # structures/plans/tower3d_bend.yaml: 24 steps, collision on; it becomes active near the end.
+    from tenscli.checks.collision import collisions
+
+    out = tmp_path / "tower.h5"
+    result = run_cli("plan", STRUCTURES / "tower3d.yaml", STRUCTURES / "plans" / "tower3d_bend.yaml", "-o", out, "--json", "-q")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    check_plan_artifact(out, resolve_every=4)
+    art, s, plan = load_plan_artifact(out)
+    P = art.data["plan/p_ref"]
+    clearances = np.array([collisions(P[k], s.elements, s.element_radii).min_clearance for k in range(P.shape[0])])
+    # minimum element distance >= sum of radii at every step, and the constraint is active somewhere
+    assert np.all(clearances >= -1e-12)
+    assert np.min(clearances) <= 1e-9 and summary["collision_active_steps"]
+    # the shape: the top centroid follows the prescribed bend
+    centroid = P[:, 15:18].mean(axis=1)
+    assert np.allclose(centroid[1:, 0], 0.36 * np.arange(1, 25) / 24, atol=1e-10)
+    assert np.allclose(centroid[1:, 1], 0.0, atol=1e-10)

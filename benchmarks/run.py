@@ -2,12 +2,17 @@
 
 Run with ``make bench``. Nothing is asserted: the figures are for the README
 and the developers' notes. Each figure is the median of several runs after a
-warm-up, on whatever machine runs it (the machine line says which).
+warm-up (the count is printed), on whatever machine runs it (the machine line
+says which).
 
-Figures:
-* ``tenscli --help`` start-up (target: under 0.3 s; heavy imports are lazy);
-* statics of thesis2d and of the larger 3-D structure, per call (library,
-  warm) and per ``tenscli statics`` process (cold, includes imports).
+Figures and targets (from the issues):
+* ``tenscli --help`` start-up: under 0.3 s (heavy imports are lazy);
+* statics of thesis2d and of the larger 3-D structure (library call, warm;
+  and a ``tenscli statics`` process, cold);
+* the 53-point thesis plan step by step: under 5 s; the same plan with the
+  whole-trajectory optimisation; the 3-D tower bending plan, with time per step.
+* BLAS threads: the thesis plan with two BLAS threads against one, as a ratio
+  (why stages run single-threaded, see tenscli/blas.py).
 """
 
 from __future__ import annotations
@@ -50,28 +55,49 @@ def process(*args: str) -> None:
 
 
 def main() -> None:
-    from tenscli.model.load import load_structure
+    from threadpoolctl import threadpool_limits
+
+    from tenscli.model.load import load_plan, load_structure
     from tenscli.model.structure import Structure
+    from tenscli.plan.problem import PlanContext
+    from tenscli.plan.solve import plan_steps
+    from tenscli.plan.stage import run_plan
     from tenscli.statics import analyse_statics
 
     print(f"machine: {machine()}")
-    print(f"{'benchmark':<44} {'median':>10} {'target':>10} {'ratio':>7}")
+    print(f"{'benchmark':<52} {'runs':>4} {'median':>10} {'target':>9} {'ratio':>6}")
 
-    def row(name: str, seconds: float, target: float | None = None) -> None:
-        ratio = f"{seconds / target:7.2f}" if target else f"{'':>7}"
-        tgt = f"{target:9.3f}s" if target else f"{'-':>10}"
-        print(f"{name:<44} {seconds:9.4f}s {tgt} {ratio}")
+    def row(name: str, runs: int, seconds: float, target: float | None = None, note: str = "") -> None:
+        ratio = f"{seconds / target:6.2f}" if target else f"{'':>6}"
+        tgt = f"{target:8.2f}s" if target else f"{'-':>9}"
+        print(f"{name:<52} {runs:>4} {seconds:9.4f}s {tgt} {ratio}  {note}")
 
     process("--help")  # warm the file cache
-    row("tenscli --help (process)", timed(lambda: process("--help"), 10), 0.3)
+    row("tenscli --help (process)", 10, timed(lambda: process("--help"), 10), 0.3)
     for name in ("thesis2d", "tower3d"):
         path = STRUCTURES / f"{name}.yaml"
-        if not path.exists():
-            continue
         structure = Structure.from_spec(load_structure(path).spec)
-        analyse_statics(structure)  # warm-up: cvxpy import and first compile
-        row(f"statics {name}: analyse_statics (warm)", timed(lambda: analyse_statics(structure), 10))
-        row(f"statics {name}: tenscli statics (process)", timed(lambda: process("statics", str(path), "-q"), 3))
+        analyse_statics(structure)  # warm-up
+        row(f"statics {name}: analyse_statics (warm)", 10, timed(lambda: analyse_statics(structure), 10))
+        row(f"statics {name}: tenscli statics (process)", 3, timed(lambda: process("statics", str(path), "-q"), 3))
+
+    thesis = Structure.from_spec(load_structure(STRUCTURES / "thesis2d.yaml").spec)
+    steps = timed(lambda: run_plan(thesis, thesis.spec.plan, whole_trajectory=False), 3)
+    row("plan thesis2d, 53 points, step by step", 3, steps, 5.0, f"{steps / 52 * 1e3:.0f} ms/step")
+    row("plan thesis2d, 53 points, + whole trajectory", 1, timed(lambda: run_plan(thesis, thesis.spec.plan, whole_trajectory=True), 1))
+
+    def threaded(n):
+        with threadpool_limits(limits=n, user_api="blas"):
+            return plan_steps(PlanContext(thesis, thesis.spec.plan))
+
+    one, two = timed(lambda: threaded(1), 1), timed(lambda: threaded(2), 1)
+    row("plan thesis2d, step by step, 2 BLAS threads", 1, two, None, f"{two / one:.1f} x the 1-thread time")
+
+    tower = load_structure(STRUCTURES / "tower3d.yaml").spec
+    bend = load_plan(STRUCTURES / "plans" / "tower3d_bend.yaml", tower).plan
+    tower_s = Structure.from_spec(tower)
+    t = timed(lambda: run_plan(tower_s, bend), 1)
+    row("plan tower3d bend, 25 points, step by step", 1, t, None, f"{t / bend.steps * 1e3:.0f} ms/step")
     print("ratio = median / target; below 1 meets the target.")
 
 

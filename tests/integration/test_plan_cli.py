@@ -75,12 +75,11 @@ def _plan_file(tmp_path: Path, **changes) -> Path:
 
 
 def test_whole_trajectory_is_never_worse(tmp_path):
-    # A shorter plan (12 steps of 4 cm, the same end shape) keeps the joint problem small.
-    path = _plan_file(tmp_path, steps=12, **{"shape.step": -0.04})
     out = tmp_path / "joint.h5"
-    result = run_cli("plan", STRUCTURES / "thesis2d.yaml", path, "-o", out, "--whole-trajectory", "--json", "-q")
+    result = run_cli("plan", STRUCTURES / "thesis2d.yaml", "-o", out, "--whole-trajectory", "--json", "-q")
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
+    assert summary["mode"] == "trajectory", summary["whole_trajectory"]
     assert summary["objective_whole_trajectory [m^2]"] <= summary["objective_step_by_step [m^2]"]
     figures = check_plan_artifact(out)
     assert figures["objective [m^2]"] == pytest.approx(summary["objective_whole_trajectory [m^2]"], rel=1e-12)

@@ -207,14 +207,16 @@ def validate(structure: Path = typer.Argument(..., help="Structure file (YAML)."
 
 
 @app.command()
-def schema() -> None:
+def schema(
+    plan_file: bool = typer.Option(False, "--plan", help="The schema of a separate plan file instead."),
+) -> None:
     """Print the JSON Schema of the structure file format (for editor completion).
 
     Example: tenscli schema > tenscli-structure.schema.json
     """
     from tenscli.model.spec import json_schema
 
-    typer.echo(json.dumps(json_schema(), indent=2))
+    typer.echo(json.dumps(json_schema(plan=plan_file), indent=2))
 
 
 def main() -> None:

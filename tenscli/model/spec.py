@@ -177,9 +177,9 @@ class StructureSpec(_Strict):
     )
 
 
-def json_schema() -> dict[str, Any]:
-    """The JSON Schema of the structure file format (for editor completion)."""
-    schema = StructureSpec.model_json_schema()
+def json_schema(plan: bool = False) -> dict[str, Any]:
+    """The JSON Schema of the structure file format, or of a plan file (for editor completion)."""
+    schema = (PlanSpec if plan else StructureSpec).model_json_schema()
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
-    schema["title"] = "tenscli structure file"
+    schema["title"] = "tenscli plan file" if plan else "tenscli structure file"
     return schema

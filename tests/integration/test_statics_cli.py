@@ -87,6 +87,16 @@ def test_schema_command_prints_a_schema_that_accepts_the_shipped_files():
         jsonschema.validate(data, schema)
 
 
+def test_plan_schema_accepts_the_shipped_plan_file():
+    import jsonschema
+    import yaml
+
+    result = run_cli("schema", "--plan")
+    assert result.returncode == 0
+    data = yaml.safe_load((STRUCTURES / "plans" / "tower3d_bend.yaml").read_text())
+    jsonschema.validate(data, json.loads(result.stdout))
+
+
 def test_validate_command():
     result = run_cli("validate", STRUCTURES / "thesis2d.yaml")
     assert result.returncode == 0

@@ -450,6 +450,9 @@ def analyse_statics(structure: Structure, P: np.ndarray | None = None) -> Static
     for b in np.flatnonzero(manip.singular):
         i, j = structure.bars[b] + 1
         warnings.append(f"bar {b + 1} ({i}-{j}) is singular: its tendons cannot move its nodes in every direction (Section 3.1.2)")
+    for sol in solutions.values():
+        if sol.feasible and sol.kkt_residual > 1e-8:
+            warnings.append(f"{sol.message}, but its KKT residual is {sol.kkt_residual:.1e}: the optimum is not certified")
     if not structure.collision_check:
         warnings.append(
             "collision check off"
@@ -493,6 +496,7 @@ def statics_summary(report: StaticsReport) -> dict:
             "objective [N^2]": sol.objective if sol.feasible else None,
             "equilibrium_residual [1]": sol.equilibrium_residual if sol.feasible else None,
             "states_of_self_stress": sol.self_stress_states,
+            "kkt_residual [1]": sol.kkt_residual if sol.feasible else None,
         }
         for case, sol in report.solutions.items()
     }

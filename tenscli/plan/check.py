@@ -58,6 +58,12 @@ def check_plan(plan: PlanSpec, structure: Structure) -> None:
         normal = np.asarray(m.normal, float)
         if np.linalg.norm(normal) == 0:
             raise TopologyProblem(loc + ("normal",), "symmetry normal is zero")
+        if any(other.image == m.node for other in plan.symmetry):
+            raise TopologyProblem(loc + ("node",), f"node {m.node} is itself a mirror image; mirror from its source node instead")
+        if sum(other.image == m.image for other in plan.symmetry) > 1:
+            raise TopologyProblem(loc + ("image",), f"node {m.image} is the mirror image in two symmetries")
+        if any(d.node == m.image for d in plan.desired_positions):
+            raise TopologyProblem(loc + ("image",), f"node {m.image} is a mirror image; hold its source node {m.node} instead")
         if structure.supported[m.image - 1].any():
             raise TopologyProblem(loc + ("image",), f"node {m.image} is supported; it cannot also be a mirror image")
         n = normal / np.linalg.norm(normal)

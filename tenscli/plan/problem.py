@@ -197,6 +197,9 @@ class PlanContext:
             i, j = s.bars[b]
             rows = np.flatnonzero(np.any(np.isin(s.tendons, (i, j)), axis=1))
             cols = [(i, d) for d in range(dim) if free[i, d]] + [(j, d) for d in range(dim) if free[j, d]]
+            if not cols:
+                cond[r] = 1.0  # both nodes fixed: nothing to manipulate
+                continue
             U, S, Vt = np.linalg.svd(Jb, full_matrices=False)
             if S.size < len(cols) or S[-1] <= 1e-14 * S[0]:
                 cond[r] = np.inf

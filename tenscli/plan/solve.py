@@ -179,12 +179,15 @@ def _project(ctx: PlanContext, k: int, z: np.ndarray, active, watch) -> np.ndarr
     return z
 
 
-def _solve_step(ctx: PlanContext, k: int, z0: np.ndarray, active: np.ndarray, L_prev, F_prev, scales):
-    """One SLSQP solve of step k on a fixed active set. Returns (z, result, evaluation at z, watch)."""
+def _solve_step(ctx: PlanContext, k: int, z0: np.ndarray, active: np.ndarray, L_prev, F_prev, scales,
+                extra_watch: np.ndarray | None = None):
+    """One SLSQP solve of step k on a fixed active set. Returns (z, result, evaluation at z, watch, blocks)."""
     from scipy.optimize import minimize
 
     P0 = ctx.positions(z0)
     watch = ctx.watch_pairs(P0)
+    if extra_watch is not None:
+        watch = np.union1d(watch, extra_watch)
     mu0 = ctx.evaluate(k, z0, active, watch).forces.mu
     mu_scale = max(1.0, float(np.max(np.abs(mu0)))) if mu0.size else 1.0
     memo = _Memo(lambda z: ctx.evaluate(k, z, active, watch, mu_scale))
@@ -317,8 +320,9 @@ def _advance(ctx: PlanContext, k: int, points: list, scales, EA) -> OperatingPoi
     iterations, switches = 0, 0
     tried = {active.tobytes()}
     alpha = s.min_tendon_force
+    extra_watch = np.zeros(0, int)
     for _ in range(4 * s.n_tendons + 8):
-        z, res, ev, watch, eqb, inb = _solve_step(ctx, k, z, active, prev.tendon_lengths, F_prev, scales)
+        z, res, ev, watch, eqb, inb = _solve_step(ctx, k, z, active, prev.tendon_lengths, F_prev, scales, extra_watch)
         iterations += int(res.nit)
         c_eq = _stack(eqb, z.size)[0]
         c_in = _stack(inb, z.size)[0]
@@ -345,6 +349,13 @@ def _advance(ctx: PlanContext, k: int, points: list, scales, EA) -> OperatingPoi
                 f"step {k} of {ctx.steps} infeasible ({str(res.message).strip()}): " + "; ".join(worst or ["no detail"]),
                 partial,
             )
+        if ctx.collision:  # a pair that was far at the start of the step may have come into contact
+            from tenscli.checks.collision import collisions
+
+            hits = np.setdiff1d(np.flatnonzero(collisions(ev.P, s.elements, ctx.radii).colliding), watch)
+            if hits.size:
+                extra_watch = np.union1d(extra_watch, hits)
+                continue
         check = solve_statics(s, GRAVITY, ev.P)
         if not check.feasible:
             raise PlanInfeasibleError(f"step {k}: the statics re-solve is infeasible: {check.message}",
@@ -362,6 +373,11 @@ def _advance(ctx: PlanContext, k: int, points: list, scales, EA) -> OperatingPoi
         active = options[0]
         tried.add(active.tobytes())
         switches += 1
+    else:
+        raise PlanInfeasibleError(
+            f"step {k}: the statics QP's active set did not settle after {switches} switches (integrity, Eq. 2.59)",
+            _result(ctx, points, "step", complete=False, failed=k, failure="active set did not settle"),
+        )
     L_t = ev.L_t
     return OperatingPoint(
         k, z, ev.P, check, L_t, rest_lengths(L_t, check.tendon_forces, EA), _conditions(ctx, ev.P),
@@ -389,11 +405,12 @@ class _Manifold:
             _, S, Vt = np.linalg.svd(J)
             rank = int(np.sum(S > 1e-10 * S[0]))
             self.N = Vt[rank:].T
-            self.Jt = J.T
+            self.Jt = Vt[:rank].T  # a basis of the row space: dependent equality rows are harmless
         else:
             self.N = np.eye(z_bar.size)
             self.Jt = np.zeros((z_bar.size, 0))
         self.w = np.zeros(self.Jt.shape[1])
+        self.converged = True
 
     @property
     def dim(self) -> int:
@@ -410,12 +427,13 @@ class _Manifold:
             c, J = self._eq(z)
             if not c.size or np.max(np.abs(c)) < 1e-15:
                 break
-            w = w - np.linalg.solve(J @ self.Jt, c)
+            w = w - np.linalg.lstsq(J @ self.Jt, c, rcond=None)[0]
         self.w = w
         if not c.size:
             return z, self.N
+        self.converged = bool(np.max(np.abs(c)) < 1e-10)
         JN = J @ self.N
-        return z, self.N - self.Jt @ np.linalg.solve(J @ self.Jt, JN)
+        return z, self.N - self.Jt @ np.linalg.lstsq(J @ self.Jt, JN, rcond=None)[0]
 
 
 def plan_trajectory(step_plan: PlanResult, progress: Callable[[int, int], None] | None = None) -> PlanResult:
@@ -538,6 +556,8 @@ def plan_trajectory(step_plan: PlanResult, progress: Callable[[int, int], None] 
     res.x = R @ V
     status = str(res.message).strip()
     evs = memo(res.x)
+    if not all(m.converged for m in manifolds[1:]):
+        return _keep(step_plan, "joint solution rejected: the shape equalities could not be restored")
     points = [base[0]]
     for k, (z, _, ev) in enumerate(evs, start=1):
         check = solve_statics(s, GRAVITY, ev.P)
@@ -555,14 +575,38 @@ def plan_trajectory(step_plan: PlanResult, progress: Callable[[int, int], None] 
         return _keep(step_plan, f"joint solution rejected ({status}): {problems[0]}")
     if max(p.model_mismatch for p in points) > 1e-6:
         return _keep(step_plan, "joint solution rejected: the statics re-solve gives other forces")
-    if joint.step_objective > step_plan.step_objective:
-        return _keep(step_plan, f"joint solution not better ({joint.step_objective:.6g} > {step_plan.step_objective:.6g} m^2)")
+    before, after = weighted_objective(step_plan), weighted_objective(joint)
+    if after > before:
+        return _keep(step_plan, f"joint solution not better (weighted objective {after:.8g} > {before:.8g})")
     return PlanResult(ctx, joint.points, "trajectory", step_plan.step_objective, joint.step_objective,
                       f"accepted ({status}, {res.nit} iterations)", True)
 
 
+def weighted_objective(plan: PlanResult) -> float:
+    """The objective the solvers minimise (Section 3.4.2, scaled), summed over the plan's steps."""
+    ctx = plan.context
+    w = ctx.plan.objective
+    s_L, s_dF, s_F = _objective_scales(ctx)
+    total = 0.0
+    for prev, p in zip(plan.points[:-1], plan.points[1:]):
+        F, F_prev = p.statics.forces, prev.statics.forces
+        total += w.control_effort * control_effort(p.tendon_lengths, prev.tendon_lengths) / s_L
+        total += w.force_changes * float((F - F_prev) @ (F - F_prev)) / s_dF
+        total += w.forces * float(F @ F) / s_F
+        if w.manipulability:
+            c = p.condition[ctx.condition_bars]
+            total += w.manipulability * float(c @ c) / c.size
+    return total
+
+
 def _keep(step_plan: PlanResult, why: str) -> PlanResult:
     return PlanResult(step_plan.context, step_plan.points, "step", step_plan.step_objective, None, why, True)
+
+
+def _mirror(m, point: np.ndarray) -> np.ndarray:
+    """The mirror image of ``point`` in the plane of symmetry ``m``."""
+    n = np.asarray(m.normal, float) / np.linalg.norm(m.normal)
+    return point - 2 * ((point - np.asarray(m.point, float)) @ n) * n
 
 
 def verify_plan(plan: PlanResult, tol: float = 1e-9) -> list[str]:
@@ -576,14 +620,23 @@ def verify_plan(plan: PlanResult, tol: float = 1e-9) -> list[str]:
         L_t = np.linalg.norm(P[s.tendons[:, 1]] - P[s.tendons[:, 0]], axis=1)
         L_b = np.linalg.norm(P[s.bars[:, 1]] - P[s.bars[:, 0]], axis=1)
         F = p.statics.forces
+        held = ~np.any(ctx.T != 0, axis=1) if p.k > 0 else s.supported.reshape(-1)  # step 0: the initial shape
+        p_flat = P.reshape(-1)
         checks = {
             "bar length (3.18)": np.max(np.abs(L_b - ctx.L_b0) / ctx.L_b0) <= 1e-10,
-            "joints and desired positions (3.16)": np.max(np.abs((P.reshape(-1) - ctx.c)[~np.any(ctx.T != 0, axis=1)])) <= 1e-10,
+            "joints and desired positions (3.16)": np.max(np.abs((p_flat - ctx.c)[held]), initial=0.0) <= 1e-10,
+            "mirror symmetry": all(
+                np.max(np.abs(_mirror(m, P[m.node - 1]) - P[m.image - 1])) <= 1e-10 for m in ctx.plan.symmetry
+            ),
             "minimum tendon length (3.19)": np.all(L_t >= ctx.L_min * (1 - tol)),
             "integrity (2.59)": np.all(p.statics.tendon_forces >= s.min_tendon_force * (1 - tol)),
             "tendon yield (3.12)": np.all(p.statics.tendon_forces <= ctx.tendon_max * (1 + tol)),
             "bar buckling/yield (3.13)-(3.14)": np.all(p.statics.bar_forces >= ctx.bar_min * (1 + tol)),
+            "bar tensile yield": np.all(p.statics.bar_forces <= ctx.bar_max * (1 + tol)),
         }
+        if p.k > 0 and ctx.expressions:
+            values = [e.evaluate(p_flat, p.k, p.k / ctx.steps)[0] for e in ctx.expressions]
+            checks["shape expressions (3.17)"] = np.max(np.abs(values)) <= 1e-9
         if p.k > 0:
             r, _ = ctx.shape_residuals(P, p.k)
             checks["shape (5.1)"] = not r.size or np.max(np.abs(r)) <= 1e-8

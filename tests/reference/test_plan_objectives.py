@@ -71,3 +71,46 @@ def test_mirror_symmetry_eliminates_the_image_coordinates(thesis2d):
     z = np.array([0.013])
     P = ctx.positions(z)
     assert np.allclose(P[2], [0.5 - P[0, 0], P[0, 1]]) and np.allclose(P[3], [0.5 - P[1, 0], P[1, 1]])
+
+
+def test_joint_plan_with_a_redundant_shape_expression(thesis2d):
+    # 'y12 - y11 = 0.25' repeats what the two shape rows already say: dependent equality rows.
+    plan = _short(thesis2d).model_copy(update={"shape_constraints": ["y12 - y11 = 0.25"]})
+    result = run_plan(thesis2d, plan, whole_trajectory=True)
+    assert result.complete and verify_plan(result) == []
+    assert result.mode == "trajectory", result.trajectory_status
+
+
+def test_joint_plan_with_desired_values_and_weighted_objective(thesis2d):
+    # nodes 11 and 12 held at x = 1.199 m from step 1 on (initially 1.2 m); force changes weighted in.
+    from tenscli.plan.solve import weighted_objective
+
+    base = _short(thesis2d, control_effort=0.01, force_changes=1.0)
+    held = [{"node": 11, "fixed": ["x"], "value": [1.199]}, {"node": 12, "fixed": ["x"], "value": [1.199]}]
+    plan = base.model_copy(update={"desired_positions": [base.desired_positions[0].model_validate(d) for d in held]})
+    steps = run_plan(thesis2d, plan, whole_trajectory=False)
+    joint = run_plan(thesis2d, plan, whole_trajectory=True)
+    assert verify_plan(steps) == [] and verify_plan(joint) == []
+    assert np.allclose(joint.points[-1].P[10:12, 0], 1.199, atol=1e-12)
+    assert weighted_objective(joint) <= weighted_objective(steps) * (1 + 1e-12)
+
+
+@pytest.mark.parametrize(
+    "symmetry, desired, message",
+    [
+        ([{"node": 1, "image": 3}, {"node": 3, "image": 4}], [], "is itself a mirror image"),
+        ([{"node": 1, "image": 3}], [{"node": 3, "fixed": ["y"]}], "hold its source node 1 instead"),
+    ],
+)
+def test_unsupported_symmetry_set_ups_are_rejected(symmetry, desired, message):
+    import yaml
+
+    from tenscli.errors import StructureError
+    from tenscli.model.load import _UniqueKeyLoader, parse_structure_text
+    from tests.conftest import STRUCTURES
+
+    data = yaml.load((STRUCTURES / "cross2d.yaml").read_text(), Loader=_UniqueKeyLoader)  # noqa: S506
+    data["plan"] = {"steps": 1, "constraints": {"min_tendon_length": 0.05}, "desired_positions": desired,
+                    "symmetry": [{**m, "point": [0.25, 0.0], "normal": [1.0, 0.0]} for m in symmetry]}
+    with pytest.raises(StructureError, match=message):
+        parse_structure_text(yaml.safe_dump(data), "cross.yaml")

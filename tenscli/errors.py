@@ -13,6 +13,8 @@ exit code meaning
 3         infeasible: no equilibrium with every tendon force >= alpha
 4         a limit is violated: tendon yield, bar buckling or yield (with
           their safety factors), or colliding elements
+5         a simulation could not be completed (integrator failure, a
+          chattering tendon, a missed slack transition)
 ========  ==================================================================
 """
 
@@ -23,6 +25,7 @@ EXIT_INTERNAL = 1
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_LIMIT_VIOLATED = 4
+EXIT_SIMULATION = 5
 
 
 class TenscliError(Exception):
@@ -47,3 +50,9 @@ class InfeasibleError(TenscliError, RuntimeError):
     """An optimisation with no solution; the message names what fails."""
 
     exit_code = EXIT_INFEASIBLE
+
+
+class SimulationError(TenscliError, RuntimeError):
+    """A simulation that cannot be completed (integrator failure, chattering tendon, missed transition)."""
+
+    exit_code = EXIT_SIMULATION

@@ -1,0 +1,818 @@
+"""The nonlinear dynamic model of a Class 1 tensegrity structure (Section 2.3), and its simulation.
+
+One implementation, used by simulation and (later) linearisation. It models
+the same physics as Section 2.3 -- rigid uniform bars without axial spin,
+massless one-sided tendon springs with damping (Eq. 2.14-2.15), gravity,
+external nodal loads and joints that fix nodal directions (Section 2.3.2) --
+but in a form without the singularities of Euler angles or the drift of the
+Euler-parameter norm that Section 2.3.1 discusses:
+
+* **Coordinates.** The generalised coordinates ``q`` are the free nodal
+  coordinates: every entry of ``p = P.reshape(-1)`` (node-major, as in
+  :mod:`tenscli.model.kinematics`) that ``Structure.supported`` does not fix.
+  Fixed entries keep the values of the structure file. 2-D and 3-D are the
+  same code.
+* **Inertia.** A rigid uniform tube with end nodes p1, p2, ``d = p2 - p1`` and
+  ``|d| = L`` has exactly the kinetic energy
+  ``T = 1/2 m |(p1' + p2')/2|^2 + 1/2 (J / L^2) |p2' - p1'|^2`` with the
+  transverse inertia ``J = m (L^2/12 + (r_o^2 + r_i^2)/4)``; spin about the
+  axis is not excited (no torque about it, Section 2.1) and is left out. The
+  nodal mass matrix is therefore constant,
+  ``M_bar = m/4 [[I, I], [I, I]] + J/L^2 [[I, -I], [-I, I]]``.
+* **Bars.** The bar lengths are holonomic constraints
+  ``c_b = (|d_b|^2 - L_b^2) / 2 = 0`` with Jacobian ``G`` (rows ``-d_b^T``,
+  ``+d_b^T`` at the free coordinates of the bar's nodes), enforced with Lagrange
+  multipliers at acceleration level::
+
+      [M  G^T] [q'' ]   [f                                   ]
+      [G   0 ] [lam ] = [-|d'|^2 - 2 w_B c' - w_B^2 c  (per bar)]
+
+  The last two terms are Baumgarte stabilisation, critically damped with the
+  rate ``w_B`` (:attr:`DynamicModel.baumgarte_frequency`): any integration error
+  in the constraint obeys ``c'' + 2 w_B c' + w_B^2 c = 0`` and decays at that rate
+  instead of accumulating. On the constraint manifold they are exactly zero, so
+  they do not change the physics. ``lam L_b`` is the axial bar force (tension
+  positive, as ``StaticsSolution.bar_forces``).
+* **Forces.** Tendons by Eq. (2.15), with the treatment of damping at slack
+  described in :meth:`DynamicModel.tendon_forces`; half the weight ``m G / 2`` of
+  a bar at each of its nodes (exact for a uniform bar: it is the virtual work of
+  the weight at the centre of mass); the external loads ``w`` of Eq. (2.14).
+
+:func:`simulate` integrates the model with an adaptive integrator of
+:mod:`scipy.integrate` (DOP853 by default) and restarts it at every slack/taut
+transition of a tendon, located on the integrator's dense output, so no step
+straddles the kink. :func:`equilibrium_state` gives the state at rest at the
+structure's shape with the rest lengths of Eq. (3.21).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, NamedTuple, Sequence, Union
+
+import numpy as np
+
+from tenscli.blas import single_threaded
+from tenscli.errors import InfeasibleError, SimulationError, StructureError
+from tenscli.model.kinematics import element_lengths, incidence_matrix
+from tenscli.model.structure import Structure
+from tenscli.statics import GRAVITY, bar_label, half_bar_weights, rest_lengths as rest_lengths_eq_3_21, solve_statics
+
+#: A rest-length schedule: ``t [s] -> (L_t0 (n_t,) [m], L_t0' (n_t,) [m/s])``.
+RestLengthSchedule = Callable[[float], tuple[np.ndarray, np.ndarray]]
+RestLengths = Union[RestLengthSchedule, np.ndarray, Sequence[float]]
+
+#: Default relative tolerance of :func:`simulate`.
+DEFAULT_RTOL = 1e-10
+#: Default absolute tolerance of :func:`simulate` on positions, as a fraction of the longest bar.
+DEFAULT_ATOL_FRACTION = 1e-12
+#: Default Baumgarte rate as a fraction of :attr:`DynamicModel.characteristic_frequency`.
+BAUMGARTE_FRACTION = 0.1
+#: Event margin of :class:`_Switches`, as a tendon strain.
+EVENT_MARGIN_STRAIN = 1e-15
+#: A sample this far (as a tendon strain) on the wrong side of its branch means a missed transition.
+MISSED_TRANSITION_STRAIN = 1e-12
+
+
+class Accelerations(NamedTuple):
+    """Solution of the KKT system at one state.
+
+    ``qdd`` (n_q,) [m/s^2]; ``multipliers`` (n_b,) [N/m], the Lagrange multipliers
+    of ``c_b = (|d_b|^2 - L_b^2)/2``; ``bar_forces`` (n_b,) [N], ``multipliers * L_b``,
+    the axial bar forces (tension positive); ``tendon_forces`` (n_t,) [N].
+    """
+
+    qdd: np.ndarray
+    multipliers: np.ndarray
+    bar_forces: np.ndarray
+    tendon_forces: np.ndarray
+
+
+class GeneralizedForces(NamedTuple):
+    """Terms of the generalised force on the free coordinates [N]: ``tendons`` (..., n_q), ``weights`` and ``loads`` (n_q,)."""
+
+    tendons: np.ndarray
+    weights: np.ndarray
+    loads: np.ndarray
+
+    @property
+    def total(self) -> np.ndarray:
+        return self.tendons + self.weights + self.loads
+
+
+class Energy(NamedTuple):
+    """Mechanical energy [J], each term of shape ``(...)`` (one per state).
+
+    ``gravity`` is ``-sum_b m_b G . (p1 + p2)/2``, ``loads`` is ``-w . p`` (the
+    potential of the constant loads), ``elastic`` is
+    ``sum 1/2 (E A / L_t0) max(0, L_t - L_t0)^2`` (Eq. 2.15 without damping).
+    """
+
+    kinetic: np.ndarray
+    gravity: np.ndarray
+    elastic: np.ndarray
+    loads: np.ndarray
+
+    @property
+    def total(self) -> np.ndarray:
+        return self.kinetic + self.gravity + self.elastic + self.loads
+
+
+class ConstraintDrift(NamedTuple):
+    """Violation of the bar-length invariants, each of shape ``(...)``.
+
+    ``length`` [1]: ``max_b |L_b - L_b0| / L_b0``; ``rate`` [1/s]: ``max_b |L_b'| / L_b0``,
+    the velocity-level residual ``G q' = d . d'`` divided by ``L_b0^2``.
+    """
+
+    length: np.ndarray
+    rate: np.ndarray
+
+
+class EquilibriumState(NamedTuple):
+    """The static equilibrium at the structure's shape (Section 2.4, Eq. 3.21).
+
+    ``x0 = [q, 0]`` (2 n_q,); ``rest_lengths`` L_t0 (n_t,) [m] from Eq. (3.21) with the
+    gravity-case forces ``tendon_forces`` (n_t,) [N]; ``bar_forces`` (n_b,) [N].
+    """
+
+    x0: np.ndarray
+    rest_lengths: np.ndarray
+    tendon_forces: np.ndarray
+    bar_forces: np.ndarray
+
+
+class Transition(NamedTuple):
+    """A tendon changing state during a simulation: ``time`` [s], 0-based ``tendon``, ``taut`` after it."""
+
+    time: float
+    tendon: int
+    taut: bool
+
+
+@dataclass(frozen=True)
+class ConstantRestLengths:
+    """The schedule ``t -> (L_t0, 0)``: rest lengths held constant."""
+
+    values: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "_rates", np.zeros_like(self.values))
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        return self.values, self._rates
+
+
+def as_schedule(rest_lengths: RestLengths) -> RestLengthSchedule:
+    """A callable schedule from a callable (returned unchanged) or an array of constant rest lengths [m]."""
+    if callable(rest_lengths):
+        return rest_lengths
+    return ConstantRestLengths(np.array(rest_lengths, dtype=float))
+
+
+class DynamicModel:
+    """The equations of motion of a structure in its free nodal coordinates (see the module docstring).
+
+    Parameters
+    ----------
+    structure
+        The structure; its file shape fixes the bar lengths L_b and the values of
+        the supported coordinates.
+    baumgarte_frequency
+        The rate ``w_B`` [rad/s] of the critically damped Baumgarte stabilisation
+        (gains ``2 w_B`` on ``c'`` and ``w_B^2`` on ``c``). Default:
+        ``0.1 *`` :attr:`characteristic_frequency` (:data:`BAUMGARTE_FRACTION`):
+        constraint errors then decay an order of magnitude slower than the fastest
+        vibration, well inside the stability region of an explicit integrator at
+        the steps it takes anyway. (Measured on cross2d over 4 s: bar-length drift
+        2e-12 without stabilisation, 2e-15 with ``0.1``, and 4e-10 with ``1.0``,
+        where the critically damped double pole sits at DOP853's stability limit
+        once the vibration has died out.) ``0`` switches stabilisation off, e.g.
+        for a linearisation that must not contain the constraint poles at
+        ``-w_B``.
+
+    Attributes
+    ----------
+    free : ndarray of bool, (n_nodes dim,)
+        Which entries of ``p`` are generalised coordinates.
+    free_index : ndarray of int, (n_q,)
+        Their indices in ``p``.
+    mass_matrix : ndarray, (n_q, n_q)
+        Constant M on the free coordinates.
+    bar_transverse_inertia : ndarray, (n_b,)
+        J of each bar [kg m^2].
+    characteristic_frequency : float
+        An upper bound of the natural frequencies [rad/s] (see
+        :meth:`_characteristic_frequency`); sets the default Baumgarte rate and
+        velocity tolerance.
+
+    Raises
+    ------
+    StructureError
+        If the supports fix the length of a bar (its constraint is then
+        dependent and the KKT system singular).
+    """
+
+    def __init__(self, structure: Structure, *, baumgarte_frequency: float | None = None):
+        from scipy.linalg.lapack import dposv
+
+        s = structure
+        self.structure = s
+        self.n_nodes, self.dim = s.n_nodes, s.dim
+        self.n_t = s.n_tendons
+        self.free = ~s.supported.reshape(-1)
+        self.free_index = np.flatnonzero(self.free)
+        self.n_q = int(self.free_index.size)
+        self.bar_lengths = s.bar_lengths.copy()
+        self._p_fixed = np.where(self.free, 0.0, s.nodes.reshape(-1))
+        # Element vectors t = [t_tendons; d_bars] = C p (Eq. 2.3) are affine in q: t = q A^T + t_fixed.
+        C = np.kron(incidence_matrix(s.elements, s.n_nodes), np.eye(s.dim))
+        self._A = C[:, self.free_index].copy()
+        self._AT = self._A.T.copy()
+        self._t_fixed = C @ self._p_fixed
+        self._At = self._A[: self.n_t * s.dim]  # tendon rows
+        self._Ab = self._A[self.n_t * s.dim :]  # bar rows
+        self._sum_dim = np.kron(np.eye(s.n_bars), np.ones((1, s.dim)))  # adds up each bar's dim rows
+        self._ones = np.ones(s.dim)
+        self._Lb_sq = self.bar_lengths**2
+        self._EA = s.tendon_youngs_modulus * s.tendon_area
+        self._damping = s.tendon_damping.copy()
+        self._dposv = dposv
+
+        m, L = s.bar_masses, self.bar_lengths
+        J = m * (L**2 / 12 + (s.bar_outer_radius**2 + s.bar_inner_radius**2) / 4)
+        self.bar_transverse_inertia = J
+        M_nodes = np.zeros((s.n_nodes, s.n_nodes))
+        for (i, j), mb, Jb, Lb in zip(s.bars, m, J, L):
+            M_nodes[[i, j], [i, j]] += mb / 4 + Jb / Lb**2
+            M_nodes[[i, j], [j, i]] += mb / 4 - Jb / Lb**2
+        self.mass_matrix = np.kron(M_nodes, np.eye(s.dim))[np.ix_(self.free_index, self.free_index)]
+        M_inv = np.linalg.inv(self.mass_matrix)
+        self._M_inv = 0.5 * (M_inv + M_inv.T)
+
+        # Constant nodal forces: half the bar weights and the loads w (Eq. 2.14).
+        self._weights = half_bar_weights(s).reshape(-1)
+        self._loads = s.loads.reshape(-1).astype(float)
+        self._f_const = (self._weights + self._loads)[self.free_index]
+
+        G0 = self._constraints(self.coordinates(s.nodes), np.zeros(self.n_q))[0]
+        if np.linalg.matrix_rank(G0) < s.n_bars:
+            degenerate = [b for b in range(s.n_bars) if not np.any(G0[b])]
+            which = ", ".join(bar_label(s, b) for b in degenerate) if degenerate else "some bars"
+            raise StructureError(
+                f"the supports fix the length of {which} (its free coordinates cannot change it, Section 2.3.2): "
+                "the bar-length constraints are dependent; free a direction of one of its nodes"
+            )
+        self.characteristic_frequency = self._characteristic_frequency()
+        self.baumgarte_frequency = (
+            BAUMGARTE_FRACTION * self.characteristic_frequency if baumgarte_frequency is None else float(baumgarte_frequency)
+        )
+        if self.baumgarte_frequency < 0:
+            raise ValueError(f"baumgarte_frequency must be >= 0, got {self.baumgarte_frequency:g}")
+
+    # -- coordinates -------------------------------------------------------------
+    def positions(self, q: np.ndarray) -> np.ndarray:
+        """Nodal positions P (..., n_nodes, dim) [m] from q (..., n_q); fixed coordinates from the file."""
+        q = np.asarray(q, dtype=float)
+        p = np.broadcast_to(self._p_fixed, q.shape[:-1] + self._p_fixed.shape).copy()
+        p[..., self.free_index] = q
+        return p.reshape(q.shape[:-1] + (self.n_nodes, self.dim))
+
+    def velocities(self, qd: np.ndarray) -> np.ndarray:
+        """Nodal velocities P' (..., n_nodes, dim) [m/s] from q' (..., n_q); zero in fixed directions."""
+        qd = np.asarray(qd, dtype=float)
+        v = np.zeros(qd.shape[:-1] + self._p_fixed.shape)
+        v[..., self.free_index] = qd
+        return v.reshape(qd.shape[:-1] + (self.n_nodes, self.dim))
+
+    def coordinates(self, P: np.ndarray) -> np.ndarray:
+        """q (..., n_q) from nodal positions (or q' from velocities) P (..., n_nodes, dim)."""
+        P = np.asarray(P, dtype=float)
+        return P.reshape(P.shape[:-2] + (-1,))[..., self.free_index]
+
+    def state(self, P: np.ndarray, P_dot: np.ndarray | None = None) -> np.ndarray:
+        """x = [q, q'] (2 n_q,) from nodal positions and velocities (default: at rest)."""
+        qd = np.zeros(self.n_q) if P_dot is None else self.coordinates(P_dot)
+        return np.concatenate([self.coordinates(P), qd])
+
+    def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q, q') from states x (..., 2 n_q)."""
+        x = np.asarray(x, dtype=float)
+        return x[..., : self.n_q], x[..., self.n_q :]
+
+    # -- element kinematics and forces ---------------------------------------------------
+    def _elements(self, q, qd):
+        """Element vectors t (..., n_e, dim) (tendons first, as S = [S_t; S_b]), rates t', lengths, rates of length."""
+        shape = np.shape(q)[:-1] + (-1, self.dim)
+        t = (q @ self._AT + self._t_fixed).reshape(shape)
+        t_dot = (qd @ self._AT).reshape(shape)
+        L = np.sqrt((t * t) @ self._ones)  # a matmul sums the last axis at less cost than .sum(axis=-1)
+        return t, t_dot, L, ((t * t_dot) @ self._ones) / L
+
+    def _constraints(self, q, qd):
+        """At one state: G = dc/dq (n_b, n_q), c, c' = G q' and |d_b'|^2 (n_b,), ``c_b = (|d_b|^2 - L_b^2)/2``."""
+        return self._constraint_terms(*self._elements(q, qd))
+
+    def _constraint_terms(self, t, t_dot, L, L_dot):
+        """:meth:`_constraints` from the element kinematics of one state.
+
+        Row b of G is ``d_b^T dd_b/dq``; ``c = (L_b^2 - L_b0^2)/2``, ``c' = L_b L_b'``, and
+        ``c'' = G q'' + |d_b'|^2``.
+        """
+        n_t = self.n_t
+        d, d_dot, L_b = t[n_t:], t_dot[n_t:], L[n_t:]
+        G = self._sum_dim @ (d.reshape(-1, 1) * self._Ab)
+        return G, 0.5 * (L_b * L_b - self._Lb_sq), L_b * L_dot[n_t:], (d_dot * d_dot) @ self._ones
+
+    def _law(self, L, L_dot, L0, L0_dot, active):
+        """Tendon forces from lengths and rates: the physical law, or the branches ``active`` (see below)."""
+        law = self._EA / L0 * (L - L0) + self._damping * (L_dot - L0_dot)
+        if active is None:  # the physical law: a tendon pulls only, and only when stretched
+            return np.where(L > L0, np.maximum(law, 0.0), 0.0)
+        return law * active  # one smooth branch per tendon (1: taut, 0: slack), within a segment
+
+    @staticmethod
+    def _rest(rest_lengths, rest_length_rates):
+        L0 = np.asarray(rest_lengths, dtype=float)
+        return L0, (np.zeros_like(L0) if rest_length_rates is None else np.asarray(rest_length_rates, dtype=float))
+
+    def tendon_forces(self, q, qd, *, rest_lengths, rest_length_rates=None) -> np.ndarray:
+        """Tendon forces F_t [N] (tension positive), Eq. (2.15), for states (..., n_q). Shape ``(..., n_t)``.
+
+        With elongation ``e = L_t - L_t0`` and ``e' = L_t' - L_t0'``::
+
+            F_t = max(0, E A e / L_t0 + d_damp e')   if e > 0
+            F_t = 0                                   if e <= 0 (slack)
+
+        For ``e > 0`` this is Eq. (2.15) as printed (the damping term
+        ``d_damp e'`` acts on a taut tendon; a slack tendon has neither stiffness
+        nor damping). The outer ``max(0, .)`` is an addition: when a stretched
+        tendon shortens so fast that the damping term would exceed the elastic
+        one, Eq. (2.15) would make it push; a tendon cannot push (Section 2.1),
+        so its force is zero until ``E A e / L_t0 + d_damp e'`` is positive again.
+        The force is continuous when a tendon goes slack and jumps from 0 to
+        ``d_damp e'`` when a slack tendon is re-stretched (a Kelvin-Voigt tendon
+        catching). Both branches dissipate: ``dE/dt <= 0`` for constant rest lengths.
+        """
+        L0, L0_dot = self._rest(rest_lengths, rest_length_rates)
+        _, _, L, L_dot = self._elements(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        return self._law(L[..., : self.n_t], L_dot[..., : self.n_t], L0, L0_dot, None)
+
+    def _tendon_terms(self, t, L, L_dot, L0, L0_dot, active):
+        """Tendon forces F_t (..., n_t) and their generalised force ``-C_t^T F_t`` (Eq. 2.14), (..., n_q).
+
+        From the element kinematics (``t``, ``L``, ``L_dot`` of all elements, tendons first).
+        """
+        n_t = self.n_t
+        L_t = L[..., :n_t]
+        F_t = self._law(L_t, L_dot[..., :n_t], L0, L0_dot, active)
+        f = ((-F_t / L_t)[..., None] * t[..., :n_t, :]).reshape(np.shape(F_t)[:-1] + (-1,)) @ self._At
+        return F_t, f
+
+    def generalized_forces(self, q, qd, *, rest_lengths, rest_length_rates=None, active=None) -> GeneralizedForces:
+        """The terms of the generalised force on the free coordinates, for states (..., n_q) [N].
+
+        Tendons ``-C_t^T F_t`` (Eq. 2.14) with the force law of :meth:`tendon_forces`
+        (or the branches ``active``, see :meth:`accelerations`); half bar weights
+        ``m G / 2`` per node; loads ``w``.
+        """
+        L0, L0_dot = self._rest(rest_lengths, rest_length_rates)
+        t, _, L, L_dot = self._elements(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        _, f = self._tendon_terms(t, L, L_dot, L0, L0_dot, active)
+        return GeneralizedForces(f, self._weights[self.free_index], self._loads[self.free_index])
+
+    def switching_functions(self, q, qd, *, rest_lengths, rest_length_rates=None) -> np.ndarray:
+        """``s = min(k e, k e + d_damp e')`` per tendon [N], ``e = L_t - L_t0``, ``k = E A / L_t0``.
+
+        A tendon pulls exactly where ``s > 0`` (:meth:`tendon_forces`), and ``s`` is
+        continuous in time, so its zeros are the slack/taut transitions that
+        :func:`simulate` locates. Shape ``(..., n_t)``.
+        """
+        L0, L0_dot = self._rest(rest_lengths, rest_length_rates)
+        _, _, L, L_dot = self._elements(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        elastic = self._EA / L0 * (L[..., : self.n_t] - L0)
+        return np.minimum(elastic, elastic + self._damping * (L_dot[..., : self.n_t] - L0_dot))
+
+    def accelerations(self, q, qd, *, rest_lengths, rest_length_rates=None, active=None) -> Accelerations:
+        """Solve the KKT system of the module docstring at one state (q, q') of shape (n_q,).
+
+        ``rest_lengths`` L_t0 (n_t,) [m] and ``rest_length_rates`` L_t0' (n_t,) [m/s]
+        (default 0). The generalised force is ``f = (-C_t^T F_t + w)`` (Eq. 2.14) on
+        the free coordinates plus the half bar weights. ``active`` (n_t,) of 0/1
+        fixes each tendon's branch of the force law (``E A e / L_t0 + d_damp e'``
+        where 1, zero where 0) instead of the physical law of :meth:`tendon_forces`;
+        :func:`simulate` uses it between transitions so the right-hand side is smooth.
+
+        The KKT system is solved by its Schur complement,
+        ``(G M^-1 G^T) lam = G M^-1 f - gamma``, ``q'' = M^-1 (f - G^T lam)``, with
+        ``M^-1`` computed once.
+        """
+        L0, L0_dot = self._rest(rest_lengths, rest_length_rates)
+        q = np.asarray(q, dtype=float)
+        qd = np.asarray(qd, dtype=float)
+        t, t_dot, L, L_dot = self._elements(q, qd)
+        F_t, f_t = self._tendon_terms(t, L, L_dot, L0, L0_dot, active)
+        f = f_t + self._f_const
+        G, c, c_dot, d_dot_sq = self._constraint_terms(t, t_dot, L, L_dot)
+        w = self.baumgarte_frequency
+        gamma = -d_dot_sq - (2.0 * w) * c_dot - (w * w) * c
+        GMi = G @ self._M_inv
+        lam = self._solve_spd(GMi @ G.T, GMi @ f - gamma)
+        qdd = self._M_inv @ f - lam @ GMi
+        return Accelerations(qdd, lam, lam * self.bar_lengths, F_t)
+
+    def rhs(self, t: float, x: np.ndarray, *, rest_lengths: RestLengths, active=None) -> np.ndarray:
+        """x' = [q', q''] (2 n_q,) at time t [s] for the rest-length schedule (or constant array) ``rest_lengths``."""
+        L0, L0_dot = as_schedule(rest_lengths)(t)
+        n = self.n_q
+        acc = self.accelerations(x[:n], x[n:], rest_lengths=L0, rest_length_rates=L0_dot, active=active)
+        return np.concatenate([x[n:], acc.qdd])
+
+    def _solve_spd(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Solve the small symmetric positive definite system A x = b (LAPACK dposv: little call overhead)."""
+        _, x, info = self._dposv(A, b)
+        if info != 0:
+            raise SimulationError(f"the bar-constraint matrix G M^-1 G^T is singular (LAPACK info {info})")
+        return x
+
+    # -- invariants ----------------------------------------------------------------------
+    def energy(self, q, qd, *, rest_lengths) -> Energy:
+        """Kinetic, gravity, elastic and load energy [J] of states (..., n_q) (see :class:`Energy`).
+
+        Constant in time for constant rest lengths and zero damping; with damping
+        it decreases (see :meth:`tendon_forces`).
+        """
+        q = np.asarray(q, dtype=float)
+        qd = np.asarray(qd, dtype=float)
+        L0 = np.asarray(rest_lengths, dtype=float)
+        kinetic = 0.5 * np.einsum("...i,ij,...j->...", qd, self.mass_matrix, qd)
+        p = self.positions(q).reshape(q.shape[:-1] + (-1,))
+        _, _, L, _ = self._elements(q, qd)
+        stretch = np.maximum(L[..., : self.n_t] - L0, 0.0)
+        elastic = 0.5 * np.sum(self._EA / L0 * stretch**2, axis=-1)
+        return Energy(kinetic, -(p @ self._weights), elastic, -(p @ self._loads))
+
+    def constraint_drift(self, q, qd) -> ConstraintDrift:
+        """Relative bar-length error and its rate for states (..., n_q) (see :class:`ConstraintDrift`)."""
+        _, _, L, L_dot = self._elements(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        L_b, L_b_dot = L[..., self.n_t :], L_dot[..., self.n_t :]
+        return ConstraintDrift(
+            np.max(np.abs(L_b - self.bar_lengths) / self.bar_lengths, axis=-1),
+            np.max(np.abs(L_b_dot) / self.bar_lengths, axis=-1),
+        )
+
+    def project(self, q, qd, *, tol: float = 1e-15, max_iterations: int = 20) -> tuple[np.ndarray, np.ndarray]:
+        """The nearest consistent state: q on ``c(q) = 0`` and q' with ``G q' = 0``, both in the M-norm.
+
+        Positions by Gauss-Newton steps ``dq = -M^-1 G^T (G M^-1 G^T)^-1 c`` until
+        ``max |c_b| / L_b^2 <= tol``; velocities by the M-orthogonal projection onto
+        the null space of G.
+        """
+        q = np.array(q, dtype=float)
+        qd = np.asarray(qd, dtype=float)
+        for _ in range(max_iterations):
+            G, c, _, _ = self._constraints(q, qd)
+            if np.max(np.abs(c) / self._Lb_sq) <= tol:
+                break
+            GMi = G @ self._M_inv
+            q = q - self._solve_spd(GMi @ G.T, c) @ GMi
+        G = self._constraints(q, qd)[0]
+        GMi = G @ self._M_inv
+        return q, qd - self._solve_spd(GMi @ G.T, G @ qd) @ GMi
+
+    def _characteristic_frequency(self) -> float:
+        """Upper bound [rad/s] of the natural frequencies at the file shape, or the pendulum rate.
+
+        ``sqrt(max eig(K_t, M))`` with the axial tendon stiffness
+        ``K_t = sum (E A / L_t) u u^T`` on the free coordinates (the bar constraints
+        only lower the highest frequency), and ``sqrt(|G| / min L_b)``; at least 1 rad/s.
+        """
+        import scipy.linalg
+
+        s = self.structure
+        candidates = [1.0]
+        if s.n_tendons:
+            t, _, L, _ = self._elements(self.coordinates(s.nodes), np.zeros(self.n_q))
+            u = t[: self.n_t] / L[: self.n_t, None]
+            B = (u[:, :, None] * self._At.reshape(self.n_t, s.dim, self.n_q)).sum(axis=1)  # dL_t/dq
+            K = B.T @ ((self._EA / L[: self.n_t])[:, None] * B)
+            top = scipy.linalg.eigh(K, self.mass_matrix, eigvals_only=True)[-1]
+            candidates.append(float(np.sqrt(max(top, 0.0))))
+        g = float(np.linalg.norm(s.gravity))
+        if g > 0:
+            candidates.append(float(np.sqrt(g / np.min(self.bar_lengths))))
+        return max(candidates)
+
+
+def equilibrium_state(model: DynamicModel) -> EquilibriumState:
+    """The state at rest at the structure's shape and the rest lengths that hold it there.
+
+    Tendon forces from the gravity-case statics (Eq. 2.46-2.59, :func:`tenscli.statics.solve_statics`),
+    rest lengths from Eq. (3.21), ``L_t0 = L_t / (1 + F_t / (E A_t))``; with these,
+    Eq. (2.15) gives back exactly F_t at the shape. Raises :class:`InfeasibleError`
+    if the statics is infeasible.
+    """
+    s = model.structure
+    sol = solve_statics(s, GRAVITY)
+    if not sol.feasible:
+        raise InfeasibleError(sol.message)
+    L_t = element_lengths(s.nodes, s.tendons)
+    L0 = rest_lengths_eq_3_21(L_t, sol.tendon_forces, s.tendon_youngs_modulus * s.tendon_area)
+    return EquilibriumState(model.state(s.nodes), L0, sol.tendon_forces, sol.bar_forces)
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """A simulated response sampled at a fixed rate; ``n_s`` samples.
+
+    Attributes
+    ----------
+    time : (n_s,) [s]
+    states : (n_s, 2 n_q) x = [q, q'] [m, m/s]
+    positions, velocities : (n_s, n_nodes, dim) [m], [m/s]
+    rest_lengths : (n_s, n_t) [m], the schedule at the samples
+    tendon_forces : (n_s, n_t) [N], the physical law of :meth:`DynamicModel.tendon_forces`
+    elongations : (n_s, n_t) [m], L_t - L_t0
+    slack : (n_s, n_t) bool, True where a tendon carries no force
+    length_drift : (n_s,) [1], max_b |L_b - L_b0| / L_b0
+    rate_drift : (n_s,) [1/s], max_b |L_b'| / L_b0
+    energy : :class:`Energy` of (n_s,) arrays [J]
+    transitions : every slack/taut transition, in time order
+    nfev : right-hand-side evaluations
+    segments : integrations between restarts (transitions and breaks)
+    method, rtol, atol : the integrator and its tolerances
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    rest_lengths: np.ndarray
+    tendon_forces: np.ndarray
+    elongations: np.ndarray
+    slack: np.ndarray
+    length_drift: np.ndarray
+    rate_drift: np.ndarray
+    energy: Energy
+    transitions: tuple[Transition, ...]
+    nfev: int
+    segments: int
+    method: str
+    rtol: float
+    atol: np.ndarray
+
+
+def _schedule_at(schedule: RestLengthSchedule, times: np.ndarray, n_t: int) -> tuple[np.ndarray, np.ndarray]:
+    """The schedule at several times: L_t0 and L_t0', each (len(times), n_t)."""
+    if isinstance(schedule, ConstantRestLengths):
+        L0 = np.broadcast_to(schedule.values, (times.size, n_t))
+        return L0, np.zeros_like(L0)
+    values = [schedule(float(t)) for t in times]
+    return (np.array([v[k] for v in values], dtype=float).reshape(times.size, n_t) for k in (0, 1))
+
+
+class _Switches:
+    """``g_i = sigma_i s_i + margin_i`` per tendon over one segment (sigma = +1 taut, -1 slack).
+
+    The segment's branch stays valid while every ``g_i > 0``; the first zero is
+    the next transition. A tendon that has just changed branch starts at
+    ``s_i ~ 0``, on either side by the root finder's rounding; ``margin_i``
+    (``max(0, -sigma_i s_i)`` at the start plus ``E A`` times a strain of
+    :data:`EVENT_MARGIN_STRAIN`) makes every ``g_i`` start positive, so that a
+    return across zero is seen; it moves a transition by a force of order
+    1e-15 E A.
+    """
+
+    def __init__(self, model: DynamicModel, schedule: RestLengthSchedule, active: np.ndarray, x_ref, t0, z0):
+        self.model, self.schedule, self.x_ref = model, schedule, x_ref
+        self.sign = np.where(active, 1.0, -1.0)
+        self.margin = 0.0
+        self.margin = np.maximum(0.0, -self(np.array([t0]), z0[:, None])[0]) + EVENT_MARGIN_STRAIN * model._EA
+
+    def __call__(self, times: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """g at states Z (2 n_q, k) (integrator coordinates) and times (k,). Shape (k, n_t)."""
+        L0, L0_dot = _schedule_at(self.schedule, times, self.model.n_t)
+        q, qd = self.model.split(Z.T + self.x_ref)
+        return self.sign * self.model.switching_functions(q, qd, rest_lengths=L0, rest_length_rates=L0_dot) + self.margin
+
+
+def _first_transition(switches: _Switches, dense, t_old: float, t_new: float, subdivisions: int):
+    """Earliest zero of any g_i in (t_old, t_new] on the step's dense output, or None.
+
+    g is checked at ``subdivisions`` equal sub-steps, not only at the step's
+    end: a tendon can go slack and catch again within one step (a grazing
+    excursion) without g changing sign between the step's ends. The zero is
+    then found by Brent's method on the dense output.
+    """
+    from scipy.optimize import brentq
+
+    tau = np.linspace(t_old, t_new, subdivisions + 1)
+    g = switches(tau, dense(tau))
+    crossed = np.flatnonzero((g[1:] <= 0).any(axis=1))
+    if crossed.size == 0:
+        return None
+    j = int(crossed[0])
+    best_t, best_i = np.inf, []
+    for i in np.flatnonzero(g[j + 1] <= 0):
+        def g_i(t, i=i):
+            return switches(np.array([t]), dense(t)[:, None])[0, i]
+
+        root = tau[j] if g[j, i] <= 0 else brentq(g_i, tau[j], tau[j + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps)
+        if root < best_t:
+            best_t, best_i = root, [int(i)]
+        elif root == best_t:
+            best_i.append(int(i))
+    return best_t, best_i
+
+
+@single_threaded
+def simulate(
+    model: DynamicModel,
+    *,
+    t_end: float,
+    rest_lengths: RestLengths,
+    x0: np.ndarray,
+    t_start: float = 0.0,
+    sample_rate: float = 10_000.0,
+    rtol: float = DEFAULT_RTOL,
+    atol: float | np.ndarray | None = None,
+    method: str = "DOP853",
+    breaks: Sequence[float] = (),
+    max_step: float = np.inf,
+    subdivisions: int = 8,
+    max_transitions: int = 100_000,
+) -> Simulation:
+    """Integrate the model from ``x0`` at ``t_start`` to ``t_end`` [s].
+
+    Parameters
+    ----------
+    model
+        The dynamic model.
+    t_end, t_start
+        Time span [s].
+    rest_lengths
+        The schedule ``t -> (L_t0, L_t0')`` [m, m/s] of the actuated rest lengths,
+        or an array of constant rest lengths (n_t,). A schedule with jumps or kinks
+        must list their times in ``breaks`` and be right-continuous there.
+    x0
+        Initial state [q, q'] (2 n_q,); it should satisfy the bar constraints
+        (:func:`equilibrium_state`, :meth:`DynamicModel.project`).
+    sample_rate
+        Output samples per second [Hz]; samples at ``t_start + k / sample_rate``,
+        interpolated with the integrator's dense output.
+    rtol, atol
+        Tolerances of the adaptive integrator, applied to the displacement from
+        the initial positions and to the velocities. Default ``rtol = 1e-10``;
+        ``atol`` defaults to ``1e-12 max L_b`` [m] on positions and that times
+        :attr:`DynamicModel.characteristic_frequency` [m/s] on velocities (the
+        same error expressed as a velocity of the fastest motion).
+    method
+        An integrator of :mod:`scipy.integrate` (an ``OdeSolver`` name, as for
+        :func:`scipy.integrate.solve_ivp`): ``"DOP853"`` (explicit Runge-Kutta of
+        order 8 with 7th-order dense output; suits the lightly damped oscillations
+        of a tensegrity structure) or ``"Radau"`` (implicit, order 5).
+    breaks
+        Times [s] at which the integrator is restarted because the schedule is
+        not smooth there.
+    max_step
+        Largest integrator step [s].
+    subdivisions
+        Sub-steps of each integrator step at which the switching functions are
+        checked for a transition (see Notes).
+    max_transitions
+        Raise :class:`SimulationError` after this many slack/taut transitions
+        (a tendon chattering at zero force).
+
+    Returns
+    -------
+    Simulation
+
+    Notes
+    -----
+    Between transitions each tendon stays on one smooth branch of its force law
+    (taut: ``E A e / L_t0 + d_damp e'``; slack: 0), so the right-hand side is
+    smooth. After every step the switching functions
+    (:meth:`DynamicModel.switching_functions`, zero where ``e = L_t - L_t0``
+    is, or where the damping force would make a stretched tendon push) are
+    evaluated on the step's dense output at ``subdivisions`` points; the first
+    zero is located by root finding, the integrator is stopped there, the tendon
+    changes branch, and the integrator restarts from that state. No step
+    straddles a kink (or, for a catching damped tendon, the force jump).
+
+    This is the event location of :func:`scipy.integrate.solve_ivp`, done
+    step by step with its ``OdeSolver`` classes because solve_ivp looks for a
+    sign change only between the ends of a step and so misses a tendon that
+    goes slack and catches again within one step (this happens in cross2d's
+    free vibration). A sample found on the wrong side of its branch afterwards
+    (an excursion shorter than a sub-step) raises :class:`SimulationError`.
+    """
+    import scipy.integrate
+
+    solver_class = getattr(scipy.integrate, method) if isinstance(method, str) else method
+    schedule = as_schedule(rest_lengths)
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != (2 * model.n_q,):
+        raise ValueError(f"x0 must have shape ({2 * model.n_q},), got {x0.shape}")
+    if not t_end > t_start:
+        raise ValueError(f"t_end ({t_end:g} s) must be after t_start ({t_start:g} s)")
+    if atol is None:
+        scale = DEFAULT_ATOL_FRACTION * float(np.max(model.bar_lengths))
+        atol = np.concatenate([np.full(model.n_q, scale), np.full(model.n_q, scale * model.characteristic_frequency)])
+    atol = np.broadcast_to(np.asarray(atol, dtype=float), x0.shape).copy()
+    n_samples = int(np.floor((t_end - t_start) * sample_rate * (1 + 1e-12))) + 1
+    t_samples = t_start + np.arange(n_samples) / sample_rate
+    stops = sorted({float(b) for b in breaks if t_start < b < t_end} | {float(t_end)})
+
+    # The integrator works on z = x - x_ref, x_ref = [q(t_start), 0]: the relative tolerance then
+    # scales with the motion, not with the distance of the structure from the origin.
+    x_ref = np.concatenate([x0[: model.n_q], np.zeros(model.n_q)])
+    states = np.empty((n_samples, x0.size))
+    branches = np.empty((n_samples, model.n_t), dtype=bool)
+    states[0] = x0
+    filled = 1  # samples [0, filled) are done
+    transitions: list[Transition] = []
+    t, z, nfev, segments = float(t_start), x0 - x_ref, 0, 0
+    for stop in stops:
+        L0, L0_dot = schedule(t)
+        q, qd = model.split(z + x_ref)
+        active = model.switching_functions(q, qd, rest_lengths=L0, rest_length_rates=L0_dot) > 0
+        if filled == 1:
+            branches[0] = active
+        while t < stop:
+            segments += 1
+            switches = _Switches(model, schedule, active, x_ref, t, z)
+            branch = active.astype(float)
+            solver = solver_class(
+                lambda tt, zz: model.rhs(tt, zz + x_ref, rest_lengths=schedule, active=branch),
+                t, z, stop, rtol=rtol, atol=atol, max_step=max_step,
+            )
+            hit = None
+            while solver.status == "running" and hit is None:
+                message = solver.step()
+                if solver.status == "failed":
+                    raise SimulationError(f"integration failed at t = {solver.t:.6g} s: {message}")
+                dense = solver.dense_output()
+                hit = _first_transition(switches, dense, solver.t_old, solver.t, subdivisions)
+                t_until = solver.t if hit is None else hit[0]
+                done = filled + int(np.searchsorted(t_samples[filled:], t_until, side="right"))
+                if done > filled:
+                    states[filled:done] = dense(t_samples[filled:done]).T + x_ref
+                    branches[filled:done] = active
+                    filled = done
+                t, z = (solver.t, solver.y) if hit is None else (hit[0], dense(hit[0]))
+            nfev += solver.nfev
+            if hit is not None:
+                for i in hit[1]:
+                    active[i] = not active[i]
+                    transitions.append(Transition(t, i, bool(active[i])))
+                if len(transitions) > max_transitions:
+                    raise SimulationError(
+                        f"more than {max_transitions} slack/taut transitions by t = {t:.6g} s "
+                        f"(last: tendon {transitions[-1].tendon + 1}); a tendon is chattering at zero force"
+                    )
+    return _sampled(
+        model, schedule, t_samples[:filled], states[:filled], branches[:filled],
+        tuple(transitions), nfev, segments, method, rtol, atol,
+    )
+
+
+def _sampled(model, schedule, time, X, branches, transitions, nfev, segments, method, rtol, atol) -> Simulation:
+    """Derived per-sample quantities of a simulation (vectorised over samples).
+
+    Also checks that every sample lies on the side of each tendon's switching
+    function that its integration branch assumed; a sample on the other side
+    means a slack excursion shorter than a sub-step went unseen.
+    """
+    q, qd = model.split(X)
+    L0, L0_dot = _schedule_at(schedule, time, model.n_t)
+    _, _, L, L_dot = model._elements(q, qd)
+    L, L_dot = L[:, : model.n_t], L_dot[:, : model.n_t]
+    s = model.switching_functions(q, qd, rest_lengths=L0, rest_length_rates=L0_dot)
+    wrong = np.where(branches, s, -s) < -MISSED_TRANSITION_STRAIN * model._EA
+    if wrong.any():
+        k, i = np.argwhere(wrong)[0]
+        raise SimulationError(
+            f"tendon {i + 1} was {'slack' if branches[k, i] else 'taut'} at t = {time[k]:.6g} s, but the integrator "
+            "stepped over its transition (an excursion within one sub-step); raise subdivisions or lower max_step"
+        )
+    forces = model._law(L, L_dot, L0, L0_dot, None)
+    drift = model.constraint_drift(q, qd)
+    return Simulation(
+        time=time,
+        states=X,
+        positions=model.positions(q),
+        velocities=model.velocities(qd),
+        rest_lengths=L0,
+        tendon_forces=forces,
+        elongations=L - L0,
+        slack=forces <= 0.0,
+        length_drift=drift.length,
+        rate_drift=drift.rate,
+        energy=model.energy(q, qd, rest_lengths=L0),
+        transitions=transitions,
+        nfev=nfev,
+        segments=segments,
+        method=str(method if isinstance(method, str) else method.__name__),
+        rtol=rtol,
+        atol=atol,
+    )

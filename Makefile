@@ -27,7 +27,7 @@ $(STAMP): pyproject.toml
 	touch $@
 
 HAS_PLAN := $(or $(PLAN),$(shell grep -qs '^plan:' $(STRUCTURE) && echo yes))
-example: $(OUT)/statics.h5 $(if $(HAS_PLAN),$(OUT)/plan.h5)
+example: $(OUT)/statics.h5 $(if $(HAS_PLAN),$(OUT)/plan.h5 $(OUT)/sim_feedforward.h5)
 
 $(OUT)/statics.h5: $(STRUCTURE) $(STAMP)
 	@mkdir -p $(@D)
@@ -38,6 +38,10 @@ $(OUT)/plan.h5: $(STRUCTURE) $(PLAN) $(STAMP)
 	@mkdir -p $(@D)
 	$(BIN)/tenscli plan $(STRUCTURE) $(PLAN) -o $@ > $(OUT)/plan.txt
 	@cat $(OUT)/plan.txt
+
+$(OUT)/sim_feedforward.h5: $(OUT)/plan.h5
+	$(BIN)/tenscli simulate $< -o $@ > $(OUT)/sim_feedforward.txt
+	@cat $(OUT)/sim_feedforward.txt
 
 test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)

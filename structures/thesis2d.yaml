@@ -65,6 +65,8 @@ integrity:
   safety_factors: {tendon_yield: 0.7, bar_buckling: 0.7, bar_yield: 0.7}
 checks:
   collision: false   # planar: elements overlap by construction (Section 5.1.1)
+# p_cont of Eq. (5.2): one free nodal direction per DOF (15)
+controlled: [1y, 3y, 4y, 5x, 5y, 6x, 6y, 7y, 8y, 9y, 10y, 11x, 11y, 12x, 12y]
 
 # The shape change of Section 5.1 (53 operating points). The thesis gives no values
 # for h and x0..x3; these make the right end rise by 5 cm while the second-order shape

@@ -193,6 +193,49 @@ def plan(
 
 @app.command()
 @guarded
+def simulate(
+    plan_artifact: Path = typer.Argument(..., help="Plan artifact (HDF5) from tenscli plan.", show_default=False),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the simulation artifact (HDF5) here."),
+    t_traj: float = typer.Option(1.0, "--t-traj", min=1e-6, help="Trajectory time T_traj [s] (thesis: 1 s)."),
+    t_end: float = typer.Option(1.5, "--t-end", min=1e-6, help="Simulated time [s] (thesis: 1.5 s)."),
+    feedforward: str = typer.Option("eq_3_21", "--feedforward",
+                                    help="eq_3_21: rest lengths from interpolated p_ref and F_t,ref (Eq. 3.21); "
+                                         "interpolate: interpolate L_t0,ref directly."),
+    sample_rate: float = typer.Option(10_000.0, "--sample-rate", min=1.0, help="Output samples per second [Hz]."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No warnings on stderr."),
+) -> None:
+    """Nonlinear feedforward simulation of a planned shape change (Section 5.2.2).
+
+    Example: tenscli simulate build/plan.h5 -o build/sim.h5 --t-traj 1 --t-end 1.5
+    """
+    from tenscli.artifacts import Provenance, read_artifact, write_artifact
+    from tenscli.errors import ArtifactError
+    from tenscli.model.spec import StructureSpec
+    from tenscli.model.structure import Structure
+    from tenscli.report import format_simulation
+    from tenscli.simulate import EQ_3_21, INTERPOLATE, feedforward_datasets, feedforward_summary, run_feedforward
+
+    if feedforward not in (EQ_3_21, INTERPOLATE):
+        raise ArtifactError(f"--feedforward: expected '{EQ_3_21}' or '{INTERPOLATE}', got '{feedforward}'")
+    art = read_artifact(plan_artifact, "plan")
+    if int(art.attrs.get("complete", 0)) != 1:
+        raise ArtifactError(f"{plan_artifact}: a partial plan (failed at step {art.attrs.get('failed_step')}); re-plan first")
+    structure = Structure.from_spec(StructureSpec.model_validate_json(art.structure_json))
+    run = run_feedforward(structure, p_ref=art.data["plan/p_ref"], tendon_forces=art.data["plan/tendon_forces"],
+                          rest_lengths=art.data["plan/rest_lengths"], t_traj=t_traj, t_end=t_end,
+                          mode=feedforward, sample_rate=sample_rate)
+    summary = feedforward_summary(run)
+    typer.echo(json.dumps(summary, indent=2) if as_json else format_simulation(summary))
+    if output is not None:
+        provenance = Provenance(art.attrs["input_path"], art.attrs["input_sha256"], art.structure_json,
+                                (art.provenance_entry(),))
+        attrs = {"feedforward": feedforward, "t_traj_s": t_traj, "t_end_s": t_end, "sample_rate_hz": sample_rate}
+        write_artifact(output, stage="simulate", provenance=provenance, datasets=feedforward_datasets(run), attrs=attrs)
+
+
+@app.command()
+@guarded
 def validate(structure: Path = typer.Argument(..., help="Structure file (YAML).", show_default=False)) -> None:
     """Check a structure file and print one line about it.
 

@@ -69,3 +69,22 @@ def format_plan(summary: dict) -> str:
     if s.get("failure"):
         lines.append(f"  failure: {s['failure']}")
     return "\n".join(lines)
+
+
+def format_simulation(summary: dict) -> str:
+    """The compact simulation report: tracking error, slack, residual vibration, drift."""
+    s = summary
+    slack = s["slack_events"]
+    events = ", ".join(
+        f"tendon {e['tendon']} {e['from [s]']:.4f}-{'end' if e['to [s]'] is None else format(e['to [s]'], '.4f')} s"
+        for e in slack[:6]
+    ) + (f" (+{len(slack) - 6} more)" if len(slack) > 6 else "")
+    return "\n".join([
+        f"{s['structure']}: feedforward ({s['feedforward']}), T_traj {s['t_traj [s]']:g} s, simulated {s['t_end [s]']:g} s, {s['samples']} samples",
+        f"  error in p_cont: max {s['max_error [m]']:.4e} m ({s['max_error_at']['direction']} at {s['max_error_at']['time [s]']:.4f} s), "
+        f"RMS {s['rms_error [m]']:.4e} m",
+        f"  residual vibration after T_traj: {_fmt(s['residual_vibration [m]'], '.4e')} m (half peak-to-peak)",
+        f"  slack: {events or 'none'}",
+        f"  bar-length drift: {s['max_bar_length_drift [1]']:.1e}; integrator {s['integrator']['method']}, "
+        f"rtol {s['integrator']['rtol']:g}, {s['integrator']['rhs_evaluations']} evaluations",
+    ])

@@ -172,6 +172,13 @@ class StructureSpec(_Strict):
     loads: list[Load] = Field(default_factory=list, description="External nodal loads w [N].")
     integrity: Integrity = Field(description="Minimum tendon force and safety factors.")
     checks: Checks = Field(default_factory=Checks, description="Switches of geometric checks.")
+    controlled: list[str] | None = Field(
+        None,
+        description=(
+            "The controlled nodal directions p_cont (Eq. 5.2), e.g. [1y, 3y, 5x]: node number and direction; "
+            "default: every free nodal direction."
+        ),
+    )
     plan: PlanSpec | None = Field(
         None, description="The shape change for `tenscli plan` (may also come from a separate plan file)."
     )

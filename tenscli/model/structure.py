@@ -129,6 +129,15 @@ def check_topology(spec: StructureSpec) -> None:
             raise TopologyProblem(loc + ("node",), f"load on node {load.node}: node out of range; the structure has {n} nodes")
         if len(load.force) != dim:
             raise TopologyProblem(loc + ("force",), f"load on node {load.node}: expected {dim} force components, got {len(load.force)}")
+    for j, name in enumerate(spec.controlled or []):
+        loc = ("controlled", j)
+        node, direction = name[:-1], name[-1:]
+        if not node.isdigit() or direction not in DIRECTIONS[:dim]:
+            raise TopologyProblem(loc, f"'{name}': expected a node number and a direction, e.g. 3y")
+        if not 1 <= int(node) <= n:
+            raise TopologyProblem(loc, f"'{name}': node {node} is out of range; the structure has {n} nodes")
+        if any(su.node == int(node) and direction in su.fixed for su in spec.supports):
+            raise TopologyProblem(loc, f"'{name}' is fixed by a support and cannot be controlled")
     if spec.gravity is not None and len(spec.gravity) != dim:
         raise TopologyProblem(("gravity",), f"expected {dim} components for a {dim}-D structure, got {len(spec.gravity)}")
 
@@ -232,6 +241,13 @@ class Structure:
         )
 
     # -- sizes -----------------------------------------------------------------
+    @property
+    def controlled(self) -> np.ndarray:
+        """Flat indices (node dim + direction) of the controlled directions p_cont, Eq. (5.2)."""
+        if self.spec.controlled is None:
+            return np.flatnonzero(~self.supported.reshape(-1))
+        return np.array([(int(c[:-1]) - 1) * self.dim + DIRECTIONS.index(c[-1]) for c in self.spec.controlled])
+
     @property
     def n_nodes(self) -> int:
         return self.nodes.shape[0]

@@ -1,0 +1,65 @@
+"""``tenscli simulate`` (feedforward, Section 5.2.2) on the thesis plan, shortened in time."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.conftest import STRUCTURES, run_cli
+
+
+@pytest.fixture(scope="module")
+def plan_artifact(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim") / "plan.h5"
+    assert run_cli("plan", STRUCTURES / "thesis2d.yaml", "-o", out, "-q").returncode == 0
+    return out
+
+
+def test_feedforward_run(plan_artifact, tmp_path):
+    from tenscli.artifacts import read_artifact
+
+    out = tmp_path / "sim.h5"
+    # T_traj = 0.2 s keeps the test short; the thesis's 1 s / 1.5 s run is in the README figures.
+    result = run_cli("simulate", plan_artifact, "-o", out, "--t-traj", "0.2", "--t-end", "0.25", "--json", "-q")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    art = read_artifact(out, "simulate")
+    assert json.loads(art.attrs["upstream"])[0]["stage"] == "plan"
+    error, time = art.data["error"], art.data["time"]
+    assert art.units["error"] == "m" and np.allclose(np.diff(time), 1e-4)
+    assert error.shape[1] == 15  # p_cont of Eq. (5.2)
+    assert np.max(np.abs(error[0])) < 1e-12  # starts at rest in the first operating point's equilibrium
+    assert np.max(art.data["invariants/bar_length_drift"]) < 1e-9
+    # it follows the 5 cm shape change to within a few per cent of it
+    assert summary["max_error [m]"] < 0.05 * 0.05
+    assert summary["max_error [m]"] == pytest.approx(np.max(np.abs(error)), rel=1e-12)
+
+
+def test_feedforward_rest_lengths_hit_the_plan_at_operating_points(plan_artifact):
+    # Eq. (3.21) on interpolated p_ref, F_t,ref reproduces L_t0,ref exactly at every operating point.
+    from tenscli.artifacts import read_artifact
+    from tenscli.model.spec import StructureSpec
+    from tenscli.model.structure import Structure
+    from tenscli.simulate import EQ_3_21, INTERPOLATE, ReferenceSchedule
+
+    art = read_artifact(plan_artifact, "plan")
+    s = Structure.from_spec(StructureSpec.model_validate_json(art.structure_json))
+    P, F, L0 = art.data["plan/p_ref"], art.data["plan/tendon_forces"], art.data["plan/rest_lengths"]
+    times = np.linspace(0, 1.0, P.shape[0])
+    for mode in (EQ_3_21, INTERPOLATE):
+        schedule = ReferenceSchedule(s, times, P, F, L0, mode)
+        for k in (0, 17, 52):
+            assert np.allclose(schedule(times[k])[0], L0[k], rtol=1e-14)
+    # the rate is the derivative of the schedule (central difference inside a segment)
+    schedule = ReferenceSchedule(s, times, P, F, L0, EQ_3_21)
+    t, h = 0.5 * (times[10] + times[11]), 1e-7
+    fd = (schedule(t + h)[0] - schedule(t - h)[0]) / (2 * h)
+    assert np.allclose(schedule(t)[1], fd, rtol=1e-6, atol=1e-8)  # FD noise ~1e-16 m / 1e-7 s
+
+
+def test_wrong_artifact_stage(tmp_path):
+    statics = tmp_path / "statics.h5"
+    assert run_cli("statics", STRUCTURES / "cross2d.yaml", "-o", statics, "-q").returncode == 0
+    result = run_cli("simulate", statics)
+    assert result.returncode == 2
+    assert "a 'statics' artifact, but a 'plan' artifact is needed here" in result.stderr

@@ -14,7 +14,9 @@ restarted at every operating point (the schedule's slope changes there).
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -41,34 +43,53 @@ class ReferenceSchedule:
     L0: np.ndarray
     mode: str
 
-    def _segment(self, t: float):
+    @cached_property
+    def _tables(self):
+        """Per-segment starts and slopes, tendon end indices and E A (computed once; this is the hot path)."""
         T = self.times
-        if t >= T[-1]:
-            return len(T) - 2, 1.0, 0.0
-        i = int(np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(T) - 2))
-        h = T[i + 1] - T[i]
-        return i, (t - T[i]) / h, 1.0 / h
+        h = np.diff(T)
+        s = self.structure
+        return {
+            "times": T.tolist(),
+            "P": self.P, "dP": np.diff(self.P, axis=0) / h[:, None, None],
+            "dD": np.diff(self.P[:, s.tendons[:, 1]] - self.P[:, s.tendons[:, 0]], axis=0) / h[:, None, None],
+            "F": self.F, "dF": np.diff(self.F, axis=0) / h[:, None],
+            "L0": self.L0, "dL0": np.diff(self.L0, axis=0) / h[:, None],
+            "D": self.P[:, s.tendons[:, 1]] - self.P[:, s.tendons[:, 0]],  # tendon vectors at the points
+            "EA": s.tendon_youngs_modulus * s.tendon_area,
+        }
+
+    def _segment(self, t: float) -> tuple[int, float, bool]:
+        """Segment index, time into it, and whether the references still move (t < T_traj)."""
+        times = self._tables["times"]
+        if t >= times[-1]:
+            return len(times) - 2, times[-1] - times[-2], False
+        i = min(max(bisect.bisect_right(times, t) - 1, 0), len(times) - 2)
+        return i, t - times[i], True
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """p_ref(t) and its rate, (n, dim) each."""
-        i, w, rate = self._segment(t)
-        dP = self.P[i + 1] - self.P[i]
-        return self.P[i] + w * dP, dP * rate
+        tab = self._tables
+        i, tau, moving = self._segment(t)
+        rate = tab["dP"][i]
+        return tab["P"][i] + tau * rate, (rate if moving else np.zeros_like(rate))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        i, w, rate = self._segment(t)
+        tab = self._tables
+        i, tau, moving = self._segment(t)
         if self.mode == INTERPOLATE:
-            d = self.L0[i + 1] - self.L0[i]
-            return self.L0[i] + w * d, d * rate
-        s = self.structure
-        P, P_dot = self.reference(t)
-        F = self.F[i] + w * (self.F[i + 1] - self.F[i])
-        F_dot = (self.F[i + 1] - self.F[i]) * rate
-        a, b = s.tendons[:, 0], s.tendons[:, 1]
-        d = P[b] - P[a]
-        L = np.linalg.norm(d, axis=1)
-        L_dot = np.einsum("ij,ij->i", d, P_dot[b] - P_dot[a]) / L
-        EA = s.tendon_youngs_modulus * s.tendon_area
+            rate = tab["dL0"][i]
+            return tab["L0"][i] + tau * rate, (rate if moving else np.zeros_like(rate))
+        EA = tab["EA"]
+        # p_ref is linear in t on a segment, so are the tendon vectors d = p_b - p_a
+        d_dot = tab["dD"][i]
+        d = tab["D"][i] + tau * d_dot
+        F = tab["F"][i] + tau * tab["dF"][i]
+        L = np.sqrt(np.einsum("ij,ij->i", d, d))
+        if moving:
+            L_dot, F_dot = np.einsum("ij,ij->i", d, d_dot) / L, tab["dF"][i]
+        else:
+            L_dot, F_dot = np.zeros_like(L), np.zeros_like(F)
         den = 1.0 + F / EA
         # Eq. (3.21), L_t0 = L_t / (1 + F_t / (E A_t)), and its time derivative
         return L / den, L_dot / den - L * (F_dot / EA) / den**2

@@ -30,13 +30,17 @@ The optimum is certified by a KKT check with non-negative bound multipliers.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tenscli.blas import single_threaded
-from tenscli.errors import InfeasibleError
 from tenscli.model.kinematics import element_lengths, element_vectors
 from tenscli.model.structure import Structure
+
+if TYPE_CHECKING:
+    from tenscli.checks.collision import CollisionReport
+    from tenscli.checks.manipulability import Manipulability
 
 NO_GRAVITY = "no_gravity"
 GRAVITY = "gravity"
@@ -383,12 +387,6 @@ def check_forces(structure: Structure, tendon_forces: np.ndarray, bar_forces: np
     )
 
 
-def raise_if_infeasible(solution: StaticsSolution) -> None:
-    """Raise :class:`InfeasibleError` with the solution's message when it is infeasible."""
-    if not solution.feasible:
-        raise InfeasibleError(solution.message)
-
-
 # -- the statics stage ------------------------------------------------------------
 
 
@@ -407,8 +405,8 @@ class StaticsReport:
     bar_lengths: np.ndarray
     rest_lengths: np.ndarray
     forces: ForceCheck | None
-    manipulability: "Manipulability"
-    collision: "CollisionReport | None"
+    manipulability: Manipulability
+    collision: CollisionReport | None
     warnings: tuple[str, ...]
 
     @property

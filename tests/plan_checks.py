@@ -7,8 +7,6 @@ statics QP is re-solved from p_ref.
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
 from tenscli.artifacts import read_artifact

@@ -19,7 +19,7 @@ inequalities (>= 0, each scaled to O(1))
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -65,7 +65,6 @@ class StepEval:
     ineq: list[Block]
     condition: np.ndarray
     dcondition: np.ndarray
-    extra: dict = field(default_factory=dict)
 
 
 class PlanContext:

@@ -114,7 +114,7 @@ def _step_objective(ctx: PlanContext, ev: StepEval, L_prev, F_prev, scales) -> t
     return f, g
 
 
-def _force_change_block(ctx: PlanContext, ev: StepEval, F_prev: np.ndarray, dF_prev: np.ndarray | None = None):
+def _force_change_block(ctx: PlanContext, ev: StepEval, F_prev: np.ndarray) -> tuple[Block, Block] | None:
     """Eq. (3.15) between this step and the previous: ``Delta F -+ (F_k - F_k-1) >= 0``, scaled by Delta F."""
     if ctx.delta_F is None:
         return None
@@ -123,7 +123,7 @@ def _force_change_block(ctx: PlanContext, ev: StepEval, F_prev: np.ndarray, dF_p
     labels = ctx.element_labels
     up = Block("maximum force change (3.15)", 1.0 - d - 1e-9, -J, labels)
     down = Block("minimum force change (3.15)", 1.0 + d - 1e-9, J, labels)
-    return up, down, (-(dF_prev / ctx.delta_F) if dF_prev is not None else None)
+    return up, down
 
 
 def _stack(blocks: list[Block], n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -203,7 +203,7 @@ def _solve_step(ctx: PlanContext, k: int, z0: np.ndarray, active: np.ndarray, L_
         blocks = list(ev.ineq)
         fc = _force_change_block(ctx, ev, F_prev)
         if fc:
-            blocks += [fc[0], fc[1]]
+            blocks += list(fc)
         return blocks
 
     # Precondition: z = z0 + R w with R R^T the inverse of the Gauss-Newton Hessian of the

@@ -40,7 +40,6 @@ def test_step_jacobians_match_central_differences(name):
     rng = np.random.default_rng(3)
     z = ctx.z0 + 2e-3 * rng.normal(size=ctx.z0.size)
     active = solve_statics(structure, "gravity", ctx.positions(z)).active
-    P = ctx.positions(z)
     watch = np.arange(len(ctx.pairs)) if ctx.collision else np.zeros(0, int)
     ev = ctx.evaluate(2, z, active, watch)
     blocks = ev.eq + ev.ineq

@@ -33,6 +33,7 @@ from tenscli.plan.expressions import ExpressionError, ShapeExpression, compile_e
 from tenscli.plan.forces import ForceState, force_state
 from tenscli.plan.shapes import second_order_curve
 from tenscli.plan.spec import PlanSpec
+from tenscli.statics import bar_label, tendon_label
 
 #: Inequalities are imposed this much (relative) inside their bounds, so that the
 #: independent verification with the exact bounds passes despite rounding.
@@ -252,12 +253,10 @@ class PlanContext:
 
     # -- labels ---------------------------------------------------------------------
     def tendon_label(self, i: int) -> str:
-        a, b = self.structure.tendons[i] + 1
-        return f"tendon {i + 1} ({a}-{b})"
+        return tendon_label(self.structure, i)
 
     def bar_label(self, i: int) -> str:
-        a, b = self.structure.bars[i] + 1
-        return f"bar {i + 1} ({a}-{b})"
+        return bar_label(self.structure, i)
 
     def element_label(self, e: int) -> str:
         nt = self.structure.n_tendons

@@ -27,6 +27,7 @@ import numpy as np
 
 from tenscli.errors import InfeasibleError
 from tenscli.checks.manipulability import manipulability
+from tenscli.model.kinematics import element_lengths
 from tenscli.plan.problem import Block, PlanContext, StepEval
 from tenscli.statics import GRAVITY, StaticsSolution, rest_lengths, solve_statics
 
@@ -244,7 +245,7 @@ def plan_steps(ctx: PlanContext, progress: Callable[[int, int], None] | None = N
     first = solve_statics(s, GRAVITY, P0)
     if not first.feasible:
         raise PlanInfeasibleError(f"step 0 (the initial shape): {first.message}", None)
-    L0 = np.linalg.norm(P0[s.tendons[:, 1]] - P0[s.tendons[:, 0]], axis=1)
+    L0 = element_lengths(P0, s.tendons)
     points = [OperatingPoint(0, ctx.z0.copy(), P0, first, L0, rest_lengths(L0, first.tendon_forces, EA),
                              _conditions(ctx, P0), 0.0, 0, 0, "initial shape", 0.0)]
     if progress:
@@ -617,8 +618,8 @@ def verify_plan(plan: PlanResult, tol: float = 1e-9) -> list[str]:
     prev = None
     for p in plan.points:
         P = p.P
-        L_t = np.linalg.norm(P[s.tendons[:, 1]] - P[s.tendons[:, 0]], axis=1)
-        L_b = np.linalg.norm(P[s.bars[:, 1]] - P[s.bars[:, 0]], axis=1)
+        L_t = element_lengths(P, s.tendons)
+        L_b = element_lengths(P, s.bars)
         F = p.statics.forces
         held = ~np.any(ctx.T != 0, axis=1) if p.k > 0 else s.supported.reshape(-1)  # step 0: the initial shape
         p_flat = P.reshape(-1)

@@ -7,6 +7,7 @@ from typing import Callable
 import numpy as np
 
 from tenscli.blas import single_threaded
+from tenscli.model.kinematics import element_lengths
 from tenscli.model.structure import Structure
 from tenscli.plan.problem import PlanContext
 from tenscli.plan.solve import PlanResult, plan_steps, plan_trajectory
@@ -47,7 +48,7 @@ def plan_margins(result: PlanResult) -> dict[str, np.ndarray]:
     pts = result.points
     F = _stack(pts, lambda p: p.statics.forces)
     n_t = s.n_tendons
-    L_b = _stack(pts, lambda p: np.linalg.norm(p.P[s.bars[:, 1]] - p.P[s.bars[:, 0]], axis=1))
+    L_b = _stack(pts, lambda p: element_lengths(p.P, s.bars))
     margins = {
         "min_tendon_length": _stack(pts, lambda p: p.tendon_lengths) - ctx.L_min,
         "integrity": F[:, :n_t] - s.min_tendon_force,

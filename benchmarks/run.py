@@ -98,7 +98,22 @@ def main() -> None:
     tower_s = Structure.from_spec(tower)
     t = timed(lambda: run_plan(tower_s, bend), 1)
     row("plan tower3d bend, 25 points, step by step", 1, t, None, f"{t / bend.steps * 1e3:.0f} ms/step")
+    linearize_figures(thesis, run_plan(thesis, thesis.spec.plan, whole_trajectory=False), row)
     print("ratio = median / target; below 1 meets the target.")
+
+
+def linearize_figures(thesis, plan_result, row) -> None:
+    """Linearising all 53 thesis operating points (library call, warm) with 1 and 2 worker processes; target 2 s."""
+    import numpy as np
+
+    from tenscli.linearize import OperatingPoints, linearize_points
+
+    pts = plan_result.points
+    points = OperatingPoints(np.array([p.P for p in pts]), np.array([p.statics.tendon_forces for p in pts]),
+                             np.array([p.rest_lengths for p in pts]), "plan")
+    for workers in (1, 2):
+        t = timed(lambda: linearize_points(thesis, points, workers=workers), 3)
+        row(f"linearize thesis2d, 53 points, {workers} worker(s)", 3, t, 2.0, f"{t / 53 * 1e3:.1f} ms/point")
 
 
 if __name__ == "__main__":

@@ -236,6 +236,48 @@ def simulate(
 
 @app.command()
 @guarded
+def linearize(
+    artifact: Path = typer.Argument(..., help="Plan artifact (all operating points) or statics artifact (one).", show_default=False),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the linear-model artifact (HDF5) here."),
+    inputs: Optional[str] = typer.Option(None, "--inputs", help="Active tendons, 1-based, comma-separated (default: all)."),
+    outputs: str = typer.Option("positions,tendon_lengths,tendon_forces", "--outputs",
+                                help="Output groups, comma-separated: coordinates, positions, controlled, "
+                                     "tendon_lengths, tendon_forces (Eq. 4.5-4.7)."),
+    workers: int = typer.Option(1, "--workers", "-j", min=1, help="Processes for the operating points (same results for any N)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress on stderr."),
+) -> None:
+    """Exact minimal-order linear models at every operating point (Section 4.2.1).
+
+    Example: tenscli linearize build/plan.h5 -o build/lin.h5 --workers 2
+    """
+    from tenscli.artifacts import Provenance, read_artifact, write_artifact
+    from tenscli.errors import ArtifactError
+    from tenscli.linearize import linear_datasets, linear_summary, linearize_points, operating_points
+    from tenscli.model.spec import StructureSpec
+    from tenscli.model.structure import Structure
+    from tenscli.report import format_linear
+
+    art = read_artifact(artifact)
+    points = operating_points(art)
+    structure = Structure.from_spec(StructureSpec.model_validate_json(art.structure_json))
+    try:
+        active = None if inputs is None else [int(v) - 1 for v in inputs.split(",") if v.strip()]
+    except ValueError:
+        raise ArtifactError(f"--inputs: expected 1-based tendon numbers separated by commas, got '{inputs}'") from None
+    show = _progress(quiet)
+    lin = linearize_points(structure, points, inputs=active, outputs=[o.strip() for o in outputs.split(",") if o.strip()],
+                           workers=workers, progress=(lambda k, n: show("operating point", k, n)) if show else None)
+    summary = linear_summary(lin)
+    typer.echo(json.dumps(summary, indent=2) if as_json else format_linear(summary))
+    if output is not None:
+        provenance = Provenance(art.attrs["input_path"], art.attrs["input_sha256"], art.structure_json, (art.provenance_entry(),))
+        write_artifact(output, stage="linearize", provenance=provenance, datasets=linear_datasets(lin),
+                       attrs={"source_stage": points.source_stage, "outputs": outputs})
+
+
+@app.command()
+@guarded
 def validate(structure: Path = typer.Argument(..., help="Structure file (YAML).", show_default=False)) -> None:
     """Check a structure file and print one line about it.
 

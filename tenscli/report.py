@@ -88,3 +88,18 @@ def format_simulation(summary: dict) -> str:
         f"  bar-length drift: {s['max_bar_length_drift [1]']:.1e}; integrator {s['integrator']['method']}, "
         f"rtol {s['integrator']['rtol']:g}, {s['integrator']['rhs_evaluations']} evaluations",
     ])
+
+
+def format_linear(summary: dict) -> str:
+    """The compact linearisation report: model size, frequencies, damping, stability, residuals."""
+    s = summary
+    f1, fmax = s["first_frequency [Hz]"], s["highest_frequency [Hz]"]
+    return "\n".join([
+        f"{s['structure']}: {s['operating_points']} operating point(s), {s['states']} states, {s['inputs']} inputs, "
+        f"{s['outputs']} outputs",
+        f"  minimal coordinates: {' '.join(s['minimal_coordinates'])}",
+        f"  first resonance {f1['min']:.2f}-{f1['max']:.2f} Hz, highest {fmax['min']:.1f}-{fmax['max']:.1f} Hz; "
+        f"smallest damping ratio {s['min_damping_ratio [1]']:.2e}",
+        f"  {'all stable' if s['all_stable'] else 'NOT all stable'}; equilibrium residual <= "
+        f"{s['max_equilibrium_residual [1]']:.1e}; smallest Hankel singular value {s['min_hankel_singular_value']:.3e}",
+    ])

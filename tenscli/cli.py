@@ -278,6 +278,43 @@ def linearize(
 
 @app.command()
 @guarded
+def synth(
+    linear_artifact: Path = typer.Argument(..., help="Linear-model artifact (HDF5) from tenscli linearize.", show_default=False),
+    synth_file: Optional[Path] = typer.Argument(None, help="Synth file (YAML): configuration and weighting filters; default: the built-in thesis2d tuning."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the controller artifact (HDF5) here."),
+    workers: int = typer.Option(1, "--workers", "-j", min=1, help="Processes for the operating points (same results for any N)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress on stderr."),
+) -> None:
+    """H2 controllers with weighting filters at every operating point, and closed-loop analysis (Sections 4.2.2, 5.3).
+
+    Example: tenscli synth build/lin.h5 structures/synth/thesis2d.yaml -o build/ctrl.h5 --workers 2
+    """
+    from tenscli.artifacts import Provenance, read_artifact, write_artifact
+    from tenscli.model.load import load_synth
+    from tenscli.model.spec import StructureSpec
+    from tenscli.model.structure import Structure
+    from tenscli.report import format_synth
+    from tenscli.synth.spec import SynthSpec
+    from tenscli.synth.stage import linear_plants, run_synth, synth_datasets, synth_summary
+
+    art = read_artifact(linear_artifact, "linearize")
+    spec, digest = load_synth(synth_file) if synth_file is not None else (SynthSpec(), None)
+    structure = Structure.from_spec(StructureSpec.model_validate_json(art.structure_json))
+    show = _progress(quiet)
+    result = run_synth(linear_plants(art, structure), spec, workers=workers,
+                       progress=(lambda k, n: show("operating point", k, n)) if show else None)
+    summary = synth_summary(result)
+    typer.echo(json.dumps(summary, indent=2) if as_json else format_synth(summary))
+    if output is not None:
+        upstream = (art.provenance_entry(),) + (({"stage": "synth-input", "path": str(synth_file), "sha256": digest},) if synth_file else ())
+        provenance = Provenance(art.attrs["input_path"], art.attrs["input_sha256"], art.structure_json, upstream)
+        write_artifact(output, stage="synth", provenance=provenance, datasets=synth_datasets(result, structure),
+                       attrs={"synth": spec.model_dump_json(), "configuration": spec.configuration, "measurement": spec.measurement})
+
+
+@app.command()
+@guarded
 def validate(structure: Path = typer.Argument(..., help="Structure file (YAML).", show_default=False)) -> None:
     """Check a structure file and print one line about it.
 

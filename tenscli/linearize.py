@@ -43,7 +43,6 @@ eigenvalue shifting or Hankel-singular-value truncation is needed (the
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
@@ -417,23 +416,12 @@ def linearize_points(structure: Structure, points: OperatingPoints, *, inputs: S
     controllable and observable the model is from all active tendons / all free
     nodal positions (zero would mean a hidden mode).
     """
+    from tenscli.parallel import map_points
+
     args = (structure, points.P, None if inputs is None else list(inputs), tuple(outputs), residual_tol)
     tasks = [(k, points.P[k], points.L0[k]) for k in range(points.P.shape[0])]
-    results = []
-    if workers <= 1 or len(tasks) == 1:
-        _init_worker(*args)
-        for i, task in enumerate(tasks):
-            results.append(_linearize_one(task))
-            if progress:
-                progress(i + 1, len(tasks))
-    else:
-        chunk = -(-len(tasks) // workers)
-        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=args) as pool:
-            for i, result in enumerate(pool.map(_linearize_one, tasks, chunksize=chunk)):
-                results.append(result)
-                if progress:
-                    progress(i + 1, len(tasks))
-    lz = Linearizer(structure, points.P, inputs=inputs, outputs=outputs) if workers > 1 else _WORKER["linearizer"]
+    results = map_points(_linearize_one, tasks, workers=workers, initializer=_init_worker, initargs=args, progress=progress)
+    lz = Linearizer(structure, points.P, inputs=inputs, outputs=outputs)  # the chart, as every worker built it
     return Linearization(structure, points, tuple(r[0] for r in results), lz.chart, lz.model.free_index,
                          np.array([r[1] for r in results]))
 

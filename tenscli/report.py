@@ -103,3 +103,20 @@ def format_linear(summary: dict) -> str:
         f"  {'all stable' if s['all_stable'] else 'NOT all stable'}; equilibrium residual <= "
         f"{s['max_equilibrium_residual [1]']:.1e}; smallest Hankel singular value {s['min_hankel_singular_value']:.3e}",
     ])
+
+
+def format_synth(summary: dict) -> str:
+    """The compact synth report: controller size, stability, damping, H2 norms."""
+    s = summary
+    key = next(k for k in s if k.startswith("min_damping_below"))
+    band = key.removeprefix("min_damping_below_").replace("_hz", " Hz")
+    red = s["reduced_order"]
+    return "\n".join([
+        f"synth: {s['operating_points']} operating point(s), {s['configuration']} controller on {s['measurement']}, "
+        f"order {s['controller_order']} (reduced by {red['method']}: {red['min']}-{red['max']})",
+        f"  closed loop {'stable at every point' if s['all_stable'] else 'NOT stable at every point'}; smallest damping "
+        f"ratio below {band}: {s[key]['value']:.3f} (point {s[key]['at_point']}); reduced controller: "
+        f"{'stable' if s['all_reduced_stable'] else 'NOT stable'}, {s['reduced_min_damping']:.3f}",
+        f"  H2 norm {s['h2_norm']['min']:.4g}-{s['h2_norm']['max']:.4g}; fastest closed-loop mode "
+        f"{s['fastest_closed_loop_mode [Hz]']:.4g} Hz",
+    ])

@@ -36,3 +36,23 @@ def thesis2d():
 @pytest.fixture(scope="session")
 def prism3d():
     return load("prism3d")
+
+
+@pytest.fixture(scope="session")
+def thesis_plan(tmp_path_factory):
+    """The thesis plan artifact (53 operating points), built once per test session."""
+    out = tmp_path_factory.mktemp("thesis_plan") / "plan.h5"
+    result = run_cli("plan", STRUCTURES / "thesis2d.yaml", "-o", out, "-q")
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+@pytest.fixture(scope="session")
+def thesis_linear(thesis_plan):
+    """Linear models at the 53 thesis operating points (default outputs), built once per test session;
+    the command's JSON summary is kept beside it as ``lin.json``."""
+    out = thesis_plan.parent / "lin.h5"
+    result = run_cli("linearize", thesis_plan, "-o", out, "--json", "-q")
+    assert result.returncode == 0, result.stderr
+    out.with_suffix(".json").write_text(result.stdout)
+    return out

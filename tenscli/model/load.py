@@ -246,3 +246,12 @@ def load_plan(path: str | Path, spec: StructureSpec) -> LoadedPlan:
     plan, root = _parse(text, str(path), PlanSpec, "steps, shape, constraints, ...")
     _check_plan(plan, spec, str(path), root, ())
     return LoadedPlan(plan=plan, path=str(path), sha256=digest)
+
+
+def load_synth(path: str | Path):
+    """Read and validate a synth file (weighting filters and controller options, Section 5.3.1)."""
+    from tenscli.synth.spec import SynthSpec
+
+    text, digest = _read(path, "synth file")
+    spec, _ = _parse(text, str(path), SynthSpec, "configuration, measurement, filters, ...")
+    return spec, digest

@@ -10,12 +10,8 @@ from tests.conftest import STRUCTURES, run_cli
 
 
 @pytest.fixture(scope="module")
-def artifacts(tmp_path_factory):
-    d = tmp_path_factory.mktemp("lin")
-    assert run_cli("plan", STRUCTURES / "thesis2d.yaml", "-o", d / "plan.h5", "-q").returncode == 0
-    result = run_cli("linearize", d / "plan.h5", "-o", d / "lin.h5", "--json", "-q")
-    assert result.returncode == 0, result.stderr
-    return d, json.loads(result.stdout)
+def artifacts(thesis_linear):
+    return thesis_linear.parent, json.loads(thesis_linear.with_suffix(".json").read_text())
 
 
 def test_all_53_thesis_points_are_stable_30_state_models(artifacts):

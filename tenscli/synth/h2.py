@@ -1,0 +1,152 @@
+"""H2-optimal output feedback by two Riccati equations (Section 4.2.2, 5.3), and order reduction.
+
+For the augmented plant with D11 = 0, D22 = 0, D12 of full column rank and D21 of
+full row rank, the H2-optimal controller is the observer-based one
+
+    x_c' = (A + B2 F + L C2) x_c - L y,   u = F x_c,
+    F = -(D12^T D12)^-1 (B2^T X + D12^T C1),   L = -(Y C2^T + B1 D21^T)(D21 D21^T)^-1,
+
+with X, Y the stabilising solutions of the control and filter Riccati
+equations (SLICOT SB02MD through python-control's ``care``, a Schur method on
+the Hamiltonian, after the cross terms are eliminated; 3-4x faster here than
+scipy's generalised-eigenvalue solver, same solution to 1e-9). Its
+state is an estimate of the augmented plant's state -- the minimal coordinates
+of the linear model and the filter states -- which are the same at every
+operating point, so a controller's state keeps its meaning when the simulation
+switches to the next point's controller. The tests check it against
+python-control's ``h2syn`` (SLICOT SB10HD).
+
+The plant is solved in scaled states ``x = T x_s`` (``T`` diagonal, the same at
+every point: see :func:`state_scaling`), since its states span m to m/s and
+30 Hz to kHz; the controller is returned in those scaled states.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tenscli.errors import InfeasibleError
+from tenscli.synth.plant import AugmentedPlant
+
+
+@dataclass(frozen=True)
+class Controller:
+    """``x_c' = A x_c + B y``, ``u = C x_c + D y`` (n_c states, n_y inputs, n_u outputs)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+    @property
+    def order(self) -> int:
+        return self.A.shape[0]
+
+    def statespace(self, inputs=None, outputs=None):
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D, inputs=inputs, outputs=outputs)
+
+
+def state_scaling(P: AugmentedPlant) -> np.ndarray:
+    """Diagonal scaling T (n,) of the augmented states: positions 1, rates 1 / w_ref, filters 1.
+
+    ``w_ref`` is the geometric mean of the plant's natural frequencies at this point;
+    callers pass the scaling of the first operating point to all points so the
+    controller states mean the same everywhere.
+    """
+    plant = P.state_groups["plant"]
+    n_q = (plant.stop - plant.start) // 2
+    lam = np.linalg.eigvals(P.A[plant, plant])
+    w = np.abs(lam[np.abs(lam) > 0])
+    w_ref = float(np.exp(np.mean(np.log(w)))) if w.size else 1.0
+    T = np.ones(P.n)
+    T[plant.start + n_q : plant.stop] = w_ref
+    return T
+
+
+def _care(A, B, Q, R, S):
+    """Stabilising X of ``A^T X + X A - (X B + S) R^-1 (B^T X + S^T) + Q = 0``."""
+    import control
+
+    Ri_St = np.linalg.solve(R, S.T)
+    X, _, _ = control.care(A - B @ Ri_St, B, Q - S @ Ri_St, R)
+    return 0.5 * (X + X.T)
+
+
+@dataclass(frozen=True)
+class H2Solution:
+    """The controller and the Riccati data: ``X``, ``Y``, ``F``, ``L``, and the optimal H2 norm."""
+
+    controller: Controller
+    X: np.ndarray
+    Y: np.ndarray
+    F: np.ndarray
+    L: np.ndarray
+    norm: float
+
+
+def h2_controller(P: AugmentedPlant, scaling: np.ndarray, *, label: str = "the operating point") -> H2Solution:
+    """The H2-optimal controller (module docstring) in the scaled states ``x_s = x / scaling``.
+
+    Its closed-loop H2 norm follows from the Riccati solutions,
+    ``||T_zw||^2 = trace(B1^T X B1) + trace(R1 F Y F^T)`` (Zhou, Doyle and Glover,
+    Thm. 14.7, with ``R1 = D12^T D12``); the tests check it against a Lyapunov
+    solution of the closed loop and against ``h2syn``.
+    """
+    Ti = 1.0 / scaling
+    A = Ti[:, None] * P.A * scaling[None, :]
+    B1, B2 = Ti[:, None] * P.B1, Ti[:, None] * P.B2
+    C1, C2 = P.C1 * scaling[None, :], P.C2 * scaling[None, :]
+    R1, R2 = P.D12.T @ P.D12, P.D21 @ P.D21.T
+    try:
+        X = _care(A, B2, C1.T @ C1, R1, C1.T @ P.D12)
+        Y = _care(A.T, C2.T, B1 @ B1.T, R2, B1 @ P.D21.T)
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+        raise InfeasibleError(f"{label}: the H2 Riccati equations have no stabilising solution ({exc}); "
+                              "check the weighting filters") from None
+    F = -np.linalg.solve(R1, B2.T @ X + P.D12.T @ C1)
+    L = -np.linalg.solve(R2, (Y @ C2.T + B1 @ P.D21.T).T).T
+    norm = float(np.sqrt(max(np.trace(B1.T @ X @ B1) + np.trace(R1 @ F @ Y @ F.T), 0.0)))
+    K = Controller(A + B2 @ F + L @ C2, -L, F, np.zeros((F.shape[0], C2.shape[0])))
+    return H2Solution(K, X, Y, F, L, norm)
+
+
+def closed_loop_weighted(P: AugmentedPlant, K: Controller, scaling: np.ndarray):
+    """The weighted closed loop w -> z (A_cl, B_cl, C_cl) of the plant (unscaled) with K (scaled states)."""
+    Ti = 1.0 / scaling
+    # controller in the plant's unscaled coordinates: x_c = scaling * x_s
+    Ak, Bk, Ck = scaling[:, None] * K.A * Ti[None, :], scaling[:, None] * K.B, K.C * Ti[None, :]
+    A = np.block([[P.A, P.B2 @ Ck], [Bk @ P.C2, Ak]])
+    B = np.vstack([P.B1, Bk @ P.D21])
+    C = np.hstack([P.C1, P.D12 @ Ck])
+    return A, B, C
+
+
+def h2_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> float:
+    """H2 norm of a strictly proper stable system, ``sqrt(trace(C W_c C^T))`` with the controllability Gramian."""
+    import scipy.linalg
+
+    A_b, (s, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    B_b, C_b = B / s[:, None], C * s[None, :]
+    W = scipy.linalg.solve_continuous_lyapunov(A_b, -B_b @ B_b.T)
+    return float(np.sqrt(max(np.trace(C_b @ W @ C_b.T), 0.0)))
+
+
+def reduce(K: Controller, how: str, order: int | None = None) -> Controller:
+    """Order reduction: ``minimal`` (pole-zero cancellation by a minimal realisation, as the thesis)
+    or ``balanced`` truncation (``order`` states, default those above 1e-8 of the largest HSV)."""
+    import control
+
+    sys = K.statespace()
+    if how == "none":
+        return K
+    if how == "minimal":
+        red = control.minreal(sys, tol=None, verbose=False)
+    else:
+        hsv = control.hsvd(sys)
+        keep = order if order is not None else int(np.sum(hsv > 1e-8 * hsv[0]))
+        red = control.balred(sys, keep, method="truncate")
+    return Controller(np.asarray(red.A), np.asarray(red.B), np.asarray(red.C), np.asarray(red.D))

@@ -1,0 +1,259 @@
+"""``tenscli synth``: an H2 controller at every operating point of a linear-model artifact, with its analysis.
+
+Per point (independent, through :func:`tenscli.parallel.map_points`): the plant
+parts are taken from the linear model by output name (p_cont, L_t, F_t), the
+augmented plant is assembled and its rank conditions checked
+(:mod:`tenscli.synth.plant`), the two Riccati equations give the full-order
+observer-form controller (:mod:`tenscli.synth.h2`), which is reduced as the
+spec says and both closed loops are analysed (:mod:`tenscli.synth.analysis`).
+All points share one state scaling (from the first point), so the controllers'
+states mean the same everywhere (a simulation can switch controllers and keep
+their state).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from tenscli.errors import ArtifactError
+from tenscli.synth.analysis import (
+    FrequencyResponses, closed_loop, feedback_part, frequency_responses, min_damping_below, modes,
+)
+from tenscli.synth.h2 import Controller, closed_loop_weighted, h2_controller, h2_norm, reduce, state_scaling
+from tenscli.synth.plant import PlantModel, augmented_plant, check_rank_conditions
+from tenscli.synth.spec import SynthSpec
+
+#: Modes below this frequency [Hz] must be well damped (Section 5.3.2: >= 0.45 below about 1000 Hz).
+DAMPING_BAND_HZ = 1000.0
+
+
+@dataclass(frozen=True)
+class LinearPlants:
+    """What synth reads from a linear-model artifact: per point A, B and the output blocks it needs."""
+
+    A: np.ndarray  # (K, n_x, n_x)
+    B: np.ndarray  # (K, n_x, n_u)
+    C_p: np.ndarray  # (K, n_r, n_x) p_cont
+    C_F: np.ndarray
+    D_F: np.ndarray
+    C_L: np.ndarray
+    force_scale: np.ndarray  # (K, n_t) L_t0 / E A [m/N]
+    measured: tuple[str, ...]  # names of p_cont
+    inputs: tuple[str, ...]
+
+    def point(self, k: int) -> PlantModel:
+        return PlantModel(self.A[k], self.B[k], self.C_p[k], self.C_F[k], self.D_F[k], self.C_L[k], self.force_scale[k])
+
+
+def linear_plants(artifact, structure) -> LinearPlants:
+    """The plants of a ``linearize`` artifact: rows of C and D picked by output name."""
+    from tenscli.linearize import coordinate_name
+
+    d = artifact.data
+    names = [str(n) for n in d["linear/output_names"]]
+    where = {n: i for i, n in enumerate(names)}
+    controlled = structure.controlled if structure.controlled.size else None
+    if controlled is None:
+        raise ArtifactError(f"{artifact.path}: the structure has no 'controlled' list (p_cont, Eq. 5.2) to measure")
+    p_names = [f"p{coordinate_name(structure, int(c))}" for c in controlled]
+    F_names = [f"F_t{i + 1}" for i in range(structure.n_tendons)]
+    L_names = [f"L_t{i + 1}" for i in range(structure.n_tendons)]
+    for group, wanted in (("positions (or controlled)", p_names), ("tendon_forces", F_names), ("tendon_lengths", L_names)):
+        missing = [n for n in wanted if n not in where]
+        if missing:
+            raise ArtifactError(f"{artifact.path}: the linear models lack the output {missing[0]}; "
+                                f"re-run tenscli linearize with --outputs including {group}")
+    rows = lambda wanted: [where[n] for n in wanted]  # noqa: E731
+    C, D = d["linear/C"], d["linear/D"]
+    EA = structure.tendon_youngs_modulus * structure.tendon_area
+    return LinearPlants(d["linear/A"], d["linear/B"], C[:, rows(p_names)], C[:, rows(F_names)], D[:, rows(F_names)],
+                        C[:, rows(L_names)], d["operating_points/rest_lengths"] / EA, tuple(p_names),
+                        tuple(str(n) for n in d["linear/input_names"]))
+
+
+@dataclass(frozen=True)
+class PointDesign:
+    """The controller and closed-loop figures at one operating point."""
+
+    controller: Controller
+    reduced: Controller
+    poles: np.ndarray  # closed-loop eigenvalues (plant + full controller)
+    frequencies: np.ndarray  # per closed-loop mode [Hz]
+    damping_ratios: np.ndarray
+    stable: bool
+    min_damping: float  # below DAMPING_BAND_HZ
+    h2_norm: float
+    reduced_stable: bool
+    reduced_min_damping: float
+    reduced_h2_norm: float
+    responses: FrequencyResponses | None
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(plants: LinearPlants, spec: SynthSpec, scaling: np.ndarray, response_points: frozenset):
+    _WORKER.update(plants=plants, spec=spec, scaling=scaling, response_points=response_points)
+
+
+def _measurement(P, spec) -> tuple[slice, float]:
+    """The controller-input block of the measurement, and the sign of u = sign K(m) in the loop."""
+    if spec.configuration == "one_dof":
+        return slice(0, P.C2.shape[0]), -1.0
+    return P.y_groups["m"], 1.0
+
+
+def design_point(k: int) -> PointDesign:
+    """Controller, reduction and closed-loop analysis at point k (inside a worker)."""
+    from tenscli.blas import single_threaded
+
+    return single_threaded(_design)(k)
+
+
+def _design(k: int) -> PointDesign:
+    plants, spec, scaling = _WORKER["plants"], _WORKER["spec"], _WORKER["scaling"]
+    pm = plants.point(k)
+    P = augmented_plant(pm, spec)
+    solution = h2_controller(P, scaling, label=f"operating point {k}")
+    K, h2 = solution.controller, solution.norm
+    meas, sign = _measurement(P, spec)
+    C_m = pm.C_p if spec.measurement == "positions" else pm.C_L
+    K_fb = feedback_part(K, meas)
+    md = modes(closed_loop(pm.A, pm.B, C_m, K_fb, sign))
+    K_red = reduce(K, spec.reduction, spec.balanced_order)
+    md_red = modes(closed_loop(pm.A, pm.B, C_m, feedback_part(K_red, meas), sign))
+    responses, h2_red = None, float("nan")
+    if k in _WORKER["response_points"]:  # a Lyapunov solve of the whole weighted loop: only where responses are kept
+        h2_red = h2_norm(*closed_loop_weighted(P, K_red, np.ones(K_red.order))) if md_red.stable else float("inf")
+    if k in _WORKER["response_points"] and spec.configuration == "one_dof" and spec.measurement == "positions":
+        f0, f1, n_f = spec.frequencies_hz
+        responses = frequency_responses(pm.A, pm.B, C_m, K_fb, np.logspace(np.log10(f0), np.log10(f1), int(n_f)), sign)
+    return PointDesign(K, K_red, md.eigenvalues, md.frequencies, md.damping_ratios, md.stable,
+                       min_damping_below(md, DAMPING_BAND_HZ), h2, md_red.stable,
+                       min_damping_below(md_red, DAMPING_BAND_HZ), h2_red, responses)
+
+
+@dataclass(frozen=True)
+class SynthResult:
+    spec: SynthSpec
+    plants: LinearPlants
+    scaling: np.ndarray
+    state_groups: dict[str, slice]
+    points: tuple[PointDesign, ...]
+    response_points: tuple[int, ...]
+
+
+def run_synth(plants: LinearPlants, spec: SynthSpec, *, workers: int = 1,
+              progress: Callable[[int, int], None] | None = None) -> SynthResult:
+    """Controllers and closed-loop analysis at every operating point; the rank conditions are checked up front."""
+    from tenscli.parallel import map_points
+
+    K = plants.A.shape[0]
+    P0 = augmented_plant(plants.point(0), spec)
+    check_rank_conditions(P0, spec)
+    scaling = state_scaling(P0)
+    chosen = spec.response_points if spec.response_points is not None else sorted({0, K // 2, K - 1})
+    bad = [k for k in chosen if not 0 <= k < K]
+    if bad:
+        raise ArtifactError(f"response_points: operating point {bad[0]} does not exist (0..{K - 1})")
+    designs = map_points(design_point, list(range(K)), workers=workers, initializer=_init_worker,
+                         initargs=(plants, spec, scaling, frozenset(chosen)), progress=progress)
+    return SynthResult(spec, plants, scaling, P0.state_groups, tuple(designs), tuple(chosen))
+
+
+def synth_summary(result: SynthResult) -> dict:
+    pts = result.points
+    zeta = np.array([p.min_damping for p in pts])
+    worst = int(np.argmin(zeta))
+    return {
+        "stage": "synth",
+        "configuration": result.spec.configuration,
+        "measurement": result.spec.measurement,
+        "operating_points": len(pts),
+        "controller_order": pts[0].controller.order,
+        "reduced_order": {"min": min(p.reduced.order for p in pts), "max": max(p.reduced.order for p in pts),
+                          "method": result.spec.reduction},
+        "all_stable": bool(all(p.stable for p in pts)),
+        "all_reduced_stable": bool(all(p.reduced_stable for p in pts)),
+        f"min_damping_below_{DAMPING_BAND_HZ:g}_hz": {"value": float(zeta[worst]), "at_point": worst},
+        "reduced_min_damping": float(min(p.reduced_min_damping for p in pts)),
+        "h2_norm": {"min": float(min(p.h2_norm for p in pts)), "max": float(max(p.h2_norm for p in pts))},
+        "fastest_closed_loop_mode [Hz]": float(max(p.frequencies.max() for p in pts)),
+    }
+
+
+def synth_datasets(result: SynthResult, structure) -> dict:
+    """The datasets of a controller artifact (layout in the README, "Artifacts")."""
+    from tenscli.artifacts import Dataset, structure_datasets
+
+    pts = result.points
+    stack = lambda f: np.array([f(p) for p in pts])  # noqa: E731
+    full = [p.controller for p in pts]
+    red = [p.reduced for p in pts]
+    def modes_padded(values):
+        out = np.full((len(pts), max(v.size for v in values)), np.nan)
+        for k, v in enumerate(values):
+            out[k, : v.size] = v
+        return out
+
+    groups = [f"{name}:{i}" for name, sl in result.state_groups.items() for i in range(sl.stop - sl.start)]
+    out = structure_datasets(structure) | {
+        "controller/A": Dataset(np.array([c.A for c in full]), "1/s", "full-order observer-form controller per point, scaled states x_c = x_aug / scaling"),
+        "controller/B": Dataset(np.array([c.B for c in full]), "mixed", "input matrix; input y (one_dof: p_ref - p_cont [m])"),
+        "controller/C": Dataset(np.array([c.C for c in full]), "mixed", "output matrix; output u_fb, rest-length corrections [m]"),
+        "controller/D": Dataset(np.array([c.D for c in full]), "1", "feedthrough (zero: H2 controllers are strictly proper)"),
+        "controller/state_scaling": Dataset(result.scaling, "mixed", "x_aug = scaling * x_c (the same at every point)"),
+        "controller/state_names": Dataset(np.array(groups), "1", "augmented-plant state of each controller state: group:index"),
+        "controller/input_names": Dataset(np.array(_input_names(result)), "1", "controller inputs"),
+        "controller/output_names": Dataset(np.array(result.plants.inputs), "1", "controller outputs: rest-length corrections"),
+        "reduced/order": Dataset(np.array([c.order for c in red]), "1", f"order after reduction ({result.spec.reduction})"),
+        "reduced/A": Dataset(_pad([c.A for c in red]), "1/s", "reduced controller per point, zero-padded to the largest order"),
+        "reduced/B": Dataset(_pad([c.B for c in red]), "mixed", "zero-padded rows"),
+        "reduced/C": Dataset(_pad([c.C for c in red]), "mixed", "zero-padded columns"),
+        "reduced/D": Dataset(np.array([c.D for c in red]), "1", "feedthrough"),
+        "closed_loop/eigenvalues_real": Dataset(modes_padded([p.poles.real for p in pts]), "1/s", "Re of the closed-loop poles (plant + full controller)"),
+        "closed_loop/eigenvalues_imag": Dataset(modes_padded([p.poles.imag for p in pts]), "1/s", "Im of the closed-loop poles"),
+        "closed_loop/frequencies": Dataset(modes_padded([p.frequencies for p in pts]), "Hz", "natural frequency per closed-loop mode, ascending"),
+        "closed_loop/damping_ratios": Dataset(modes_padded([p.damping_ratios for p in pts]), "1", "damping ratio per closed-loop mode"),
+        "closed_loop/stable": Dataset(stack(lambda p: p.stable).astype(np.int8), "1", "1 where the closed loop is stable"),
+        "closed_loop/min_damping": Dataset(stack(lambda p: p.min_damping), "1", f"smallest damping ratio below {DAMPING_BAND_HZ:g} Hz"),
+        "closed_loop/h2_norm": Dataset(stack(lambda p: p.h2_norm), "1", "H2 norm of the weighted closed loop w -> z"),
+        "closed_loop/reduced_stable": Dataset(stack(lambda p: p.reduced_stable).astype(np.int8), "1", "the same with the reduced controller"),
+        "closed_loop/reduced_min_damping": Dataset(stack(lambda p: p.reduced_min_damping), "1", "the same with the reduced controller"),
+        "closed_loop/reduced_h2_norm": Dataset(stack(lambda p: p.reduced_h2_norm), "1", "the same with the reduced controller (at the response points; NaN elsewhere)"),
+    }
+    chosen = [k for k in result.response_points if pts[k].responses is not None]
+    if chosen:
+        r = [pts[k].responses for k in chosen]
+        out |= {
+            "responses/points": Dataset(np.array(chosen), "1", "operating points (0-based) of the stored responses"),
+            "responses/frequencies": Dataset(r[0].frequencies, "Hz", "frequency grid"),
+            "responses/S": Dataset(np.array([x.S for x in r]), "1", "|S(jw)| = |(I + G K)^-1|, (points, n_f, n_r, n_r) (Fig. 5.18)"),
+            "responses/T": Dataset(np.array([x.T for x in r]), "1", "|T(jw)| = |I - S|"),
+            "responses/PS": Dataset(np.array([x.PS for x in r]), "m/m", "|P S(jw)|: input disturbance -> p_cont"),
+            "responses/T_singular_values": Dataset(np.array([x.T_singular_values for x in r]), "1", "singular values of T (Fig. B.2)"),
+            "responses/G": Dataset(np.array([x.G for x in r]), "m/m", "|G(jw)|: rest lengths -> p_cont (Fig. B.1)"),
+            "responses/K": Dataset(np.array([x.K for x in r]), "m/m", "|K(jw)|: p_ref - p -> u_fb (Fig. B.1)"),
+        }
+    return out
+
+
+def _pad(mats):
+    rows = max(m.shape[0] for m in mats)
+    cols = max(m.shape[1] for m in mats)
+    out = np.zeros((len(mats), rows, cols))
+    for k, m in enumerate(mats):
+        out[k, : m.shape[0], : m.shape[1]] = m
+    return out
+
+
+def _input_names(result: SynthResult) -> list[str]:
+    p = list(result.plants.measured)
+    if result.spec.configuration == "one_dof":
+        return [f"{n}_ref - {n}" for n in p] if result.spec.measurement == "positions" else \
+            [f"L_t{i + 1}_ref - L_t{i + 1}" for i in range(result.plants.C_L.shape[1])]
+    meas = p if result.spec.measurement == "positions" else [f"L_t{i + 1}" for i in range(result.plants.C_L.shape[1])]
+    return [f"{n}_ref" for n in p] + [f"F_t{i + 1}_ref" for i in range(result.plants.C_F.shape[1])] + meas

@@ -313,6 +313,40 @@ def synth(
                        attrs={"synth": spec.model_dump_json(), "configuration": spec.configuration, "measurement": spec.measurement})
 
 
+@app.command("export-mjcf")
+@guarded
+def export_mjcf(
+    structure: Path = typer.Argument(..., help="Structure file (YAML).", show_default=False),
+    output: Path = typer.Option(..., "-o", "--output", help="Write the MJCF model (XML) here.", show_default=False),
+    timestep: Optional[float] = typer.Option(
+        None, "--timestep", help="MuJoCo's RK4 step [s]; default 0.5 / (highest natural frequency bound), 1-2-5 rounded."
+    ),
+) -> None:
+    """MuJoCo model (MJCF) of the structure, at rest in its statics equilibrium (rest lengths Eq. 3.21).
+
+    Example: tenscli export-mjcf structures/thesis2d.yaml -o thesis2d.xml
+
+    Bodies with the bars' mass and inertia, joints for the supports, one-sided
+    spatial tendons (stiffness E A / L_t0, dead band below L_t0, damping d_damp).
+    Exit 3 when the statics is infeasible; exit 2 for supports that MuJoCo's joints
+    cannot express (nothing is written).
+    """
+    from tenscli.errors import StructureError
+    from tenscli.mjcf import export_structure, write_mjcf
+    from tenscli.model.load import load_structure
+    from tenscli.model.structure import Structure
+
+    if timestep is not None and not timestep > 0:
+        raise StructureError(f"--timestep: must be positive, got {timestep:g} s")
+    loaded = load_structure(structure)
+    model = Structure.from_spec(loaded.spec)
+    comment = f"tenscli {__version__} export-mjcf {structure.name} (sha256 {loaded.sha256})"
+    result = export_structure(model, timestep=timestep, comment=comment)
+    write_mjcf(output, result.xml)
+    typer.echo(f"{output}: MJCF model '{loaded.spec.name}': {model.n_bars} bodies, {result.n_coordinates} joint "
+               f"coordinates, {model.n_tendons} tendons, RK4 step {result.timestep:g} s")
+
+
 @app.command()
 @guarded
 def validate(structure: Path = typer.Argument(..., help="Structure file (YAML).", show_default=False)) -> None:

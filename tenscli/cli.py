@@ -278,6 +278,52 @@ def linearize(
 
 @app.command()
 @guarded
+def plot(
+    artifacts: list[Path] = typer.Argument(..., help="Artifact (HDF5); several simulate artifacts: overlaid.",
+                                           show_default=False),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Directory for the figures; default "
+                                          "<artifact>_figures/ beside the (first) artifact."),
+    fmt: str = typer.Option("png", "--format", help="png, svg or pdf (animations are always GIF)."),
+    animation: bool = typer.Option(True, "--animation/--no-animation", help="Also write the GIF animations."),
+) -> None:
+    """Figures of an artifact, one file each, named after what they show (thesis Ch. 5).
+
+    Example: tenscli plot build/plan.h5 -o build/figures
+
+    Two or more simulate artifacts (a feedforward and a feedback run) give the
+    comparison figures instead: errors, elongations and control effort side by side.
+    """
+    from tenscli.errors import StructureError
+    from tenscli.plot import FORMATS, plot_artifact, plot_artifacts
+
+    if fmt not in FORMATS:
+        raise StructureError(f"--format: expected one of {', '.join(FORMATS)}, got '{fmt}'")
+    if len(artifacts) == 1:
+        written = plot_artifact(artifacts[0], output, fmt, animations=animation)
+    else:
+        written = plot_artifacts(artifacts, output, fmt)
+    for path in written:
+        typer.echo(str(path))
+
+
+@app.command()
+@guarded
+def info(
+    artifact: Path = typer.Argument(..., help="Artifact (HDF5).", show_default=False),
+    as_json: bool = typer.Option(False, "--json", help="Print it as JSON on stdout."),
+) -> None:
+    """Stage, structure, provenance, datasets with shapes and units, and the headline numbers of an artifact.
+
+    Example: tenscli info build/plan.h5
+    """
+    from tenscli.info import artifact_info, format_info
+
+    described = artifact_info(artifact)
+    typer.echo(json.dumps(described, indent=2, allow_nan=False) if as_json else format_info(described))
+
+
+@app.command()
+@guarded
 def synth(
     linear_artifact: Path = typer.Argument(..., help="Linear-model artifact (HDF5) from tenscli linearize.", show_default=False),
     synth_file: Optional[Path] = typer.Argument(None, help="Synth file (YAML): configuration and weighting filters; default: the built-in thesis2d tuning."),

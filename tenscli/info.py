@@ -246,3 +246,54 @@ def _simulate(art: Artifact, structure) -> dict:
     if "feedback_effort" in d:
         out["max_control_effort"] = float(np.max(np.abs(d["feedback_effort"])))
     return out
+
+
+@headline("linearize")
+def _linearize(art: Artifact, structure) -> dict:
+    d = art.data
+    f, zeta = d["modes/frequencies"], d["modes/damping_ratios"]
+    first = f[:, 0]
+    highest = np.nanmax(f, axis=1)
+    k, j = _argmax(-np.where(np.isfinite(zeta), zeta, np.inf))
+    n_x = d["linear/A"].shape[1]
+    return {
+        "operating_points": int(f.shape[0]),
+        "states": int(n_x),
+        "inputs": int(d["linear/B"].shape[2]),
+        "outputs": int(d["linear/C"].shape[1]),
+        "minimal_coordinates": [str(n) for n in d["linear/state_names"][: n_x // 2]],
+        "all_stable": bool(np.all(d["modes/stable"] == 1)),
+        "unstable_points": [int(i) for i in np.flatnonzero(d["modes/stable"] != 1)],
+        "first_frequency [Hz]": {"min": float(first.min()), "max": float(first.max())},
+        "highest_frequency [Hz]": {"min": float(highest.min()), "max": float(highest.max())},
+        "min_damping_ratio [1]": {"value": float(zeta[k, j]), "point": k, "frequency [Hz]": float(f[k, j])},
+        "max_equilibrium_residual [1]": float(np.max(d["operating_points/equilibrium_residual"])),
+        "min_hankel_singular_value": float(np.nanmin(d["modes/hsv_min"])),
+    }
+
+
+@headline("synth")
+def _synth(art: Artifact, structure) -> dict:
+    d, a = art.data, art.attrs
+    spec = json.loads(a["synth"]) if "synth" in a else {}
+    zeta, h2, order = d["closed_loop/min_damping"], d["closed_loop/h2_norm"], d["reduced/order"]
+    worst = int(np.argmin(zeta))
+    out: dict[str, Any] = {
+        "configuration": a.get("configuration"),
+        "measurement": a.get("measurement"),
+        "operating_points": int(zeta.size),
+        "controller_order": int(d["controller/A"].shape[1]),
+        "controller_inputs": int(d["controller/B"].shape[2]),
+        "controller_outputs": int(d["controller/C"].shape[1]),
+        "reduced_order": {"min": int(order.min()), "max": int(order.max()), "method": spec.get("reduction")},
+        "all_stable": bool(np.all(d["closed_loop/stable"] == 1)),
+        "all_reduced_stable": bool(np.all(d["closed_loop/reduced_stable"] == 1)),
+        "unstable_points": [int(i) for i in np.flatnonzero(d["closed_loop/stable"] != 1)],
+        "min_damping_below_1000_hz": {"value": float(zeta[worst]), "at_point": worst},
+        "reduced_min_damping": float(np.min(d["closed_loop/reduced_min_damping"])),
+        "h2_norm": {"min": float(np.min(h2)), "max": float(np.max(h2))},
+        "fastest_closed_loop_mode [Hz]": float(np.nanmax(d["closed_loop/frequencies"])),
+    }
+    if "responses/points" in d:
+        out["response_points"] = [int(k) for k in d["responses/points"]]
+    return out

@@ -1,7 +1,7 @@
 """The figure registry: which figures each artifact stage has, and how they are saved.
 
 A stage's figures live in the module ``tenscli.plot.<stage>`` (``statics``,
-``plan``, ``simulate``; later ``linearize``, ``synth``), imported only when an
+``plan``, ``simulate``, ``linearize``, ``synth``), imported only when an
 artifact of that stage is plotted. Each figure is one function, registered with
 a decorator, that takes the artifact (a :class:`Source`) and returns a
 matplotlib :class:`~matplotlib.figure.Figure`, an :class:`Animation`, or

@@ -16,6 +16,7 @@ No timestamps are stored, so the same input gives the same file.
 from __future__ import annotations
 
 import hashlib
+from contextlib import contextmanager
 import json
 import os
 from dataclasses import dataclass, field
@@ -60,6 +61,26 @@ def file_sha256(path: str | Path) -> str:
     return digest.hexdigest()
 
 
+@contextmanager
+def atomic_path(path: str | Path, what: str):
+    """A temporary path beside ``path`` to write to; renamed over ``path`` (``os.replace``) on success.
+
+    On any failure the temporary file is removed and ``path`` is untouched; an
+    ``OSError`` becomes an :class:`ArtifactError` naming the file and ``what`` it is.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ArtifactError(f"{path}: cannot write {what}: {exc.strerror or exc}") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def write_artifact(
     path: str | Path,
     *,
@@ -71,38 +92,28 @@ def write_artifact(
     """Write an artifact atomically: a temporary file beside ``path``, then ``os.replace``."""
     import h5py
 
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with h5py.File(tmp, "w", track_order=True) as f:
-            f.attrs["format"] = FORMAT
-            f.attrs["stage"] = stage
-            f.attrs["schema_version"] = SCHEMA_VERSION
-            f.attrs["tenscli_version"] = __version__
-            f.attrs["input_path"] = provenance.input_path
-            f.attrs["input_sha256"] = provenance.input_sha256
-            f.attrs["structure"] = provenance.structure_json
-            f.attrs["upstream"] = json.dumps(list(provenance.upstream))
-            for key, value in (attrs or {}).items():
-                f.attrs[key] = value
-            for name, ds in datasets.items():
-                data = np.asarray(ds.data)
-                if data.dtype.kind == "U":
-                    data = data.astype(h5py.string_dtype())
-                dset = f.create_dataset(name, data=data, track_times=False)
-                dset.attrs["unit"] = ds.unit
-                dset.attrs["description"] = ds.description
-                for key, value in ds.attrs.items():
-                    dset.attrs[key] = value
-            f.flush()
-            os.fsync(f.id.get_vfd_handle())
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise ArtifactError(f"{path}: cannot write artifact: {exc.strerror or exc}") from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_path(path, "artifact") as tmp, h5py.File(tmp, "w", track_order=True) as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["stage"] = stage
+        f.attrs["schema_version"] = SCHEMA_VERSION
+        f.attrs["tenscli_version"] = __version__
+        f.attrs["input_path"] = provenance.input_path
+        f.attrs["input_sha256"] = provenance.input_sha256
+        f.attrs["structure"] = provenance.structure_json
+        f.attrs["upstream"] = json.dumps(list(provenance.upstream))
+        for key, value in (attrs or {}).items():
+            f.attrs[key] = value
+        for name, ds in datasets.items():
+            data = np.asarray(ds.data)
+            if data.dtype.kind == "U":
+                data = data.astype(h5py.string_dtype())
+            dset = f.create_dataset(name, data=data, track_times=False)
+            dset.attrs["unit"] = ds.unit
+            dset.attrs["description"] = ds.description
+            for key, value in ds.attrs.items():
+                dset.attrs[key] = value
+        f.flush()
+        os.fsync(f.id.get_vfd_handle())
 
 
 @dataclass(frozen=True)

@@ -337,24 +337,13 @@ def export_structure(structure: Structure, *, timestep: float | None = None, com
 def write_mjcf(path, xml: str) -> None:
     """Write MJCF text atomically: a temporary file beside ``path``, then ``os.replace`` (as the artifacts)."""
     import os
-    from pathlib import Path
 
-    from tenscli.errors import ArtifactError
+    from tenscli.artifacts import atomic_path
 
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(xml)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise ArtifactError(f"{path}: cannot write the MJCF model: {exc.strerror or exc}") from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_path(path, "the MJCF model") as tmp, open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(xml)
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def load_model(structure: Structure, rest_lengths: np.ndarray, **kwargs):

@@ -1,6 +1,6 @@
 """The nonlinear dynamic model of a Class 1 tensegrity structure (Section 2.3), and its simulation.
 
-One implementation, used by simulation and (later) linearisation. It models
+One implementation, used by simulation and linearisation. It models
 the same physics as Section 2.3 -- rigid uniform bars without axial spin,
 massless one-sided tendon springs with damping (Eq. 2.14-2.15), gravity,
 external nodal loads and joints that fix nodal directions (Section 2.3.2) --
@@ -32,27 +32,39 @@ Euler-parameter norm that Section 2.3.1 discusses:
   in the constraint obeys ``c'' + 2 w_B c' + w_B^2 c = 0`` and decays at that rate
   instead of accumulating. On the constraint manifold they are exactly zero, so
   they do not change the physics. ``lam L_b`` is the axial bar force (tension
-  positive, as ``StaticsSolution.bar_forces``).
+  positive, as ``StaticsSolution.bar_forces``). In a Class 1 structure every node
+  is on one bar, so M is block diagonal per bar, ``G M^-1 G^T`` is diagonal and
+  each multiplier has a closed form
+  (:func:`tenscli.dynamics_kernels.accelerations_into`).
 * **Forces.** Tendons by Eq. (2.15), with the treatment of damping at slack
   described in :meth:`DynamicModel.tendon_forces`; half the weight ``m G / 2`` of
   a bar at each of its nodes (exact for a uniform bar: it is the virtual work of
-  the weight at the centre of mass); the external loads ``w`` of Eq. (2.14).
+  the weight at the centre of mass); the external loads ``w`` of Eq. (2.14),
+  constant (the structure's) or piecewise linear in time (:class:`NodalLoads`).
 
-:func:`simulate` integrates the model with an adaptive integrator of
-:mod:`scipy.integrate` (DOP853 by default) and restarts it at every slack/taut
-transition of a tendon, located on the integrator's dense output, so no step
-straddles the kink. :func:`equilibrium_state` gives the state at rest at the
-structure's shape with the rest lengths of Eq. (3.21).
+The per-state physics is compiled (numba) in :mod:`tenscli.dynamics_kernels`;
+the methods of :class:`DynamicModel` call those kernels, vectorised over
+samples, and so does the compiled integrator of :mod:`tenscli.dop853` that
+:func:`simulate` uses by default. :func:`simulate` restarts the integrator at
+every slack/taut transition of a tendon, located on the integrator's dense
+output, so no step straddles the kink; ``method="scipy:DOP853"`` (or another
+``scipy:`` solver) runs the same event logic in Python around
+:mod:`scipy.integrate`, the independent reference. A linear controller in the
+loop (:class:`LinearController`) adds states to the compiled run.
+:func:`equilibrium_state` gives the state at rest at the structure's shape with
+the rest lengths of Eq. (3.21).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, NamedTuple, Sequence, Union
 
 import numpy as np
 
+from tenscli import dynamics_kernels as kernels
 from tenscli.blas import single_threaded
+from tenscli.dynamics_kernels import PiecewiseLinear, RestLengthTable, piecewise_linear
 from tenscli.errors import InfeasibleError, SimulationError, StructureError
 from tenscli.model.kinematics import element_lengths, incidence_matrix
 from tenscli.model.structure import Structure
@@ -62,7 +74,11 @@ from tenscli.statics import GRAVITY, bar_label, half_bar_weights, rest_lengths a
 RestLengthSchedule = Callable[[float], tuple[np.ndarray, np.ndarray]]
 RestLengths = Union[RestLengthSchedule, np.ndarray, Sequence[float]]
 
-#: Default relative tolerance of :func:`simulate`.
+#: The compiled integrator (:mod:`tenscli.dop853`), the default of :func:`simulate`.
+COMPILED = "DOP853"
+#: Prefix of a method run by scipy's ``OdeSolver`` classes, e.g. ``"scipy:DOP853"``, ``"scipy:Radau"``.
+SCIPY_PREFIX = "scipy:"
+#: Default relative tolerance of :func:`simulate` (see its ``rtol``).
 DEFAULT_RTOL = 1e-10
 #: Default absolute tolerance of :func:`simulate` on positions, as a fraction of the longest bar.
 DEFAULT_ATOL_FRACTION = 1e-12
@@ -104,7 +120,7 @@ class Energy(NamedTuple):
     """Mechanical energy [J], each term of shape ``(...)`` (one per state).
 
     ``gravity`` is ``-sum_b m_b G . (p1 + p2)/2``, ``loads`` is ``-w . p`` (the
-    potential of the constant loads), ``elastic`` is
+    potential of the structure's constant loads), ``elastic`` is
     ``sum 1/2 (E A / L_t0) max(0, L_t - L_t0)^2`` (Eq. 2.15 without damping).
     """
 
@@ -151,16 +167,43 @@ class Transition(NamedTuple):
 
 
 @dataclass(frozen=True)
+class TabulatedRestLengths:
+    """A rest-length schedule ``t -> (L_t0, L_t0')`` given by a :class:`~tenscli.dynamics_kernels.RestLengthTable`.
+
+    Tabulated schedules are what the compiled integrator can evaluate; calling one
+    evaluates the same compiled function (:func:`tenscli.dynamics_kernels.rest_lengths_into`).
+    """
+
+    table: RestLengthTable
+
+    def rest_length_table(self) -> RestLengthTable:
+        return self.table
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        return rest_lengths_at(self.table, t)
+
+
+@dataclass(frozen=True)
 class ConstantRestLengths:
     """The schedule ``t -> (L_t0, 0)``: rest lengths held constant."""
 
     values: np.ndarray
 
     def __post_init__(self):
-        object.__setattr__(self, "_rates", np.zeros_like(self.values))
+        object.__setattr__(self, "_table", kernels.constant_rest_length_table(self.values))
+
+    def rest_length_table(self) -> RestLengthTable:
+        """A one-knot table (:func:`tenscli.dynamics_kernels.constant_rest_length_table`)."""
+        return self._table
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        return self.values, self._rates
+        return rest_lengths_at(self._table, t)
+
+
+def rest_lengths_at(table: RestLengthTable, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(L_t0 (n_t,) [m], L_t0' (n_t,) [m/s])`` of a rest-length table at time t [s] (the compiled evaluation)."""
+    L0, L0_dot = kernels.rest_lengths_batch(table, np.array([float(t)]))
+    return L0[0], L0_dot[0]
 
 
 def as_schedule(rest_lengths: RestLengths) -> RestLengthSchedule:
@@ -168,6 +211,118 @@ def as_schedule(rest_lengths: RestLengths) -> RestLengthSchedule:
     if callable(rest_lengths):
         return rest_lengths
     return ConstantRestLengths(np.array(rest_lengths, dtype=float))
+
+
+@dataclass(frozen=True)
+class NodalLoads:
+    """External nodal loads w(t) of Eq. (2.14), piecewise linear in time.
+
+    ``times (K,)`` [s] increasing, ``values (K, n_nodes, dim)`` [N]; linear between the
+    knots and held at the first and last value outside them. They take the place of
+    the structure's constant ``loads`` (so a disturbance on top of them is
+    ``structure.loads + disturbance``); the bar weights are always added.
+    :func:`simulate` restarts its integrator at the knots inside the span.
+    """
+
+    times: np.ndarray
+    values: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "_table", piecewise_linear(self.times, self.values))
+
+    def table(self) -> PiecewiseLinear:
+        """The knots as a :class:`~tenscli.dynamics_kernels.PiecewiseLinear` table (values flattened to p)."""
+        return self._table
+
+    def __call__(self, t: float) -> np.ndarray:
+        """w(t) (n_nodes dim,) [N], flat as p (the compiled evaluation)."""
+        tab = self._table
+        return kernels.piecewise_linear_batch(tab.times, tab.values, tab.slopes, np.array([float(t)]))[0][0]
+
+
+@dataclass(frozen=True)
+class LinearController:
+    """A linear time-invariant controller in the loop, switched per segment (for the feedback runs of Section 5.3.3).
+
+    With the measured coordinates ``y = p[outputs]`` and their reference r(t)::
+
+        x_c' = A_c x_c + B_c (y - r(t))
+        L_t0 = L_t0,ff(t) + P (C_c x_c + D_c (y - r(t)))
+
+    where ``L_t0,ff`` is the rest-length schedule of :func:`simulate`. The matrices
+    switch at ``switch_times``: segment s (``A[s]``, ...) applies from
+    ``switch_times[s]`` on (segment 0 also before); the state x_c is carried across a
+    switch unchanged. :func:`simulate` restarts its integrator at the switch times and
+    at the reference's knots inside the span.
+
+    Parameters
+    ----------
+    outputs : (n_y,) int
+        Flat 0-based indices ``node * dim + direction`` into p.
+    reference : PiecewiseLinear
+        r(t) at those coordinates [m] (:func:`tenscli.dynamics_kernels.piecewise_linear`).
+    A, B, C, D : (S, n_c, n_c), (S, n_c, n_y), (S, n_u, n_c), (S, n_u, n_y)
+        The controller per segment; a 2-D matrix is one segment.
+    P : (n_t, n_u)
+        Rest-length change [m] per unit of controller output.
+    switch_times : (S,) [s]
+        Start of each segment; default ``[0]``.
+    x0 : (n_c,)
+        Initial controller state; default 0.
+    state_atol : float or (n_c,)
+        Absolute integration tolerance of x_c; default (None) the smallest of the positions'.
+    """
+
+    outputs: np.ndarray
+    reference: PiecewiseLinear
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    P: np.ndarray
+    switch_times: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    x0: np.ndarray | None = None
+    state_atol: float | np.ndarray | None = None
+
+    def table(self, model: DynamicModel) -> kernels.ControllerTable:
+        """The :class:`~tenscli.dynamics_kernels.ControllerTable` for ``model``; checks every shape."""
+        A, B, C, D = (np.asarray(M, dtype=float) for M in (self.A, self.B, self.C, self.D))
+        A, B, C, D = (M[None] if M.ndim == 2 else M for M in (A, B, C, D))
+        switch = np.asarray(self.switch_times, dtype=float).reshape(-1)
+        outputs = np.asarray(self.outputs, dtype=np.int64).reshape(-1)
+        P = np.asarray(self.P, dtype=float)
+        S, n_c, n_y = switch.size, A.shape[-1], outputs.size
+        n_u = P.shape[1] if P.ndim == 2 else -1
+        expected = {"A": (S, n_c, n_c), "B": (S, n_c, n_y), "C": (S, n_u, n_c), "D": (S, n_u, n_y)}
+        for name, M in zip("ABCD", (A, B, C, D)):
+            if M.shape != expected[name]:
+                raise ValueError(f"controller {name}: expected shape {expected[name]} (segments, ...), got {M.shape}")
+        if P.shape != (model.n_t, n_u):
+            raise ValueError(f"controller P: expected shape ({model.n_t}, n_u), got {P.shape}")
+        if np.any(np.diff(switch) <= 0):
+            raise ValueError("controller switch_times must increase strictly")
+        if np.any((outputs < 0) | (outputs >= model.n_nodes * model.dim)):
+            raise ValueError(f"controller outputs: flat indices into p must be in [0, {model.n_nodes * model.dim})")
+        if self.reference.values.shape[1] != n_y:
+            raise ValueError(f"controller reference: {self.reference.values.shape[1]} columns for {n_y} outputs")
+        q_index = np.full(model.n_nodes * model.dim, -1, dtype=np.int64)
+        q_index[model.free_index] = np.arange(model.n_q)
+        ABCD = np.concatenate([np.concatenate([A, B], axis=2), np.concatenate([C, D], axis=2)], axis=1)
+        c = kernels.kernel_array
+        return kernels.ControllerTable(c(switch), c(ABCD), c(P), c(np.stack([outputs, q_index[outputs]]), np.int64),
+                                       self.reference)
+
+    @property
+    def n_states(self) -> int:
+        A = np.asarray(self.A)
+        return int(A.shape[-1])
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(self.n_states) if self.x0 is None else np.asarray(self.x0, dtype=float).reshape(self.n_states)
+
+    def knots(self) -> np.ndarray:
+        """The times at which the closed loop is not smooth: switch times and the reference's knots [s]."""
+        return np.concatenate([np.asarray(self.switch_times, dtype=float).reshape(-1), self.reference.times])
 
 
 class DynamicModel:
@@ -205,6 +360,8 @@ class DynamicModel:
         An upper bound of the natural frequencies [rad/s] (see
         :meth:`_characteristic_frequency`); sets the default Baumgarte rate and
         velocity tolerance.
+    kernel_arrays : :class:`~tenscli.dynamics_kernels.ModelArrays`
+        The model's constants as the compiled kernels read them.
 
     Raises
     ------
@@ -228,12 +385,10 @@ class DynamicModel:
         # Element vectors t = [t_tendons; d_bars] = C p (Eq. 2.3) are affine in q: t = q A^T + t_fixed.
         C = np.kron(incidence_matrix(s.elements, s.n_nodes), np.eye(s.dim))
         self._A = C[:, self.free_index].copy()
-        self._AT = self._A.T.copy()
         self._t_fixed = C @ self._p_fixed
         self._At = self._A[: self.n_t * s.dim]  # tendon rows
         self._Ab = self._A[self.n_t * s.dim :]  # bar rows
         self._sum_dim = np.kron(np.eye(s.n_bars), np.ones((1, s.dim)))  # adds up each bar's dim rows
-        self._ones = np.ones(s.dim)
         self._Lb_sq = self.bar_lengths**2
         self._EA = s.tendon_youngs_modulus * s.tendon_area
         self._damping = s.tendon_damping.copy()
@@ -254,6 +409,8 @@ class DynamicModel:
         self._weights = half_bar_weights(s).reshape(-1)
         self._loads = s.loads.reshape(-1).astype(float)
         self._f_const = (self._weights + self._loads)[self.free_index]
+        self._static_arrays = self._kernel_constants(m, J)
+        self.baumgarte_frequency = 0.0  # for the set-up below; the rate is chosen with the frequency
 
         G0 = self._constraints(self.coordinates(s.nodes), np.zeros(self.n_q))[0]
         if np.linalg.matrix_rank(G0) < s.n_bars:
@@ -269,6 +426,41 @@ class DynamicModel:
         )
         if self.baumgarte_frequency < 0:
             raise ValueError(f"baumgarte_frequency must be >= 0, got {self.baumgarte_frequency:g}")
+
+    def _kernel_constants(self, bar_masses, J) -> dict:
+        """The arrays of :class:`~tenscli.dynamics_kernels.ModelArrays`, but the Baumgarte rate.
+
+        The mass block of bar b in direction r is ``[[a, o], [o, a]]`` with ``a = m/4 + J/L^2``,
+        ``o = m/4 - J/L^2``; its inverse on the bar's free entries goes into ``bars[b, 1 + 3 r:]``.
+        """
+        s, dim = self.structure, self.dim
+        bars = np.zeros((s.n_bars, 1 + 3 * dim))
+        bars[:, 0] = self.bar_lengths
+        for b, ((i, j), mb, Jb, Lb) in enumerate(zip(s.bars, bar_masses, J, self.bar_lengths)):
+            a, o = mb / 4 + Jb / Lb**2, mb / 4 - Jb / Lb**2
+            for r in range(dim):
+                fi, fj = self.free[i * dim + r], self.free[j * dim + r]
+                if fi and fj:
+                    det = (a - o) * (a + o)
+                    bars[b, 1 + 3 * r : 4 + 3 * r] = a / det, -o / det, a / det
+                elif fi:
+                    bars[b, 1 + 3 * r] = 1.0 / a
+                elif fj:
+                    bars[b, 3 + 3 * r] = 1.0 / a
+        c = kernels.kernel_array
+        return dict(
+            dim=int(dim), n_t=int(self.n_t), elements=c(s.elements, np.int64), free_index=c(self.free_index, np.int64),
+            nodal=c(np.stack([self._p_fixed, self._weights])), tendons=c(np.stack([self._EA, self._damping])), bars=bars,
+        )
+
+    @property
+    def kernel_arrays(self) -> kernels.ModelArrays:
+        """The model as :class:`~tenscli.dynamics_kernels.ModelArrays` (rebuilt if the Baumgarte rate was changed)."""
+        arrays = getattr(self, "_arrays", None)
+        if arrays is None or arrays.baumgarte != self.baumgarte_frequency:
+            arrays = kernels.ModelArrays(baumgarte=float(self.baumgarte_frequency), **self._static_arrays)
+            self._arrays = arrays
+        return arrays
 
     # -- coordinates -------------------------------------------------------------
     def positions(self, q: np.ndarray) -> np.ndarray:
@@ -300,14 +492,29 @@ class DynamicModel:
         x = np.asarray(x, dtype=float)
         return x[..., : self.n_q], x[..., self.n_q :]
 
-    # -- element kinematics and forces ---------------------------------------------------
+    # -- element kinematics and forces (the compiled kernels, over samples) ----------------
+    def _states(self, q, qd):
+        """States (..., n_q) as two C-contiguous (N, n_q) arrays and the leading shape."""
+        q, qd = np.broadcast_arrays(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        lead = q.shape[:-1]
+        N = int(np.prod(lead, dtype=int))
+        return kernels.kernel_array(q.reshape(N, self.n_q)), kernels.kernel_array(qd.reshape(N, self.n_q)), lead
+
+    def _per_tendon(self, value, lead, fill: float = 0.0) -> np.ndarray:
+        """A per-tendon quantity ((n_t,) or (..., n_t); None: ``fill``) as a C-contiguous (N, n_t) array."""
+        if value is None:
+            value = fill
+        shape = lead + (self.n_t,)
+        N = int(np.prod(lead, dtype=int))
+        return kernels.kernel_array(np.broadcast_to(np.asarray(value, dtype=float), shape).reshape(N, self.n_t))
+
     def _elements(self, q, qd):
         """Element vectors t (..., n_e, dim) (tendons first, as S = [S_t; S_b]), rates t', lengths, rates of length."""
-        shape = np.shape(q)[:-1] + (-1, self.dim)
-        t = (q @ self._AT + self._t_fixed).reshape(shape)
-        t_dot = (qd @ self._AT).reshape(shape)
-        L = np.sqrt((t * t) @ self._ones)  # a matmul sums the last axis at less cost than .sum(axis=-1)
-        return t, t_dot, L, ((t * t_dot) @ self._ones) / L
+        Q, QD, lead = self._states(q, qd)
+        t, t_dot, L, L_dot = kernels.element_kinematics_batch(self.kernel_arrays, Q, QD)
+        n_e = t.shape[1]
+        return (t.reshape(lead + (n_e, self.dim)), t_dot.reshape(lead + (n_e, self.dim)),
+                L.reshape(lead + (n_e,)), L_dot.reshape(lead + (n_e,)))
 
     def _constraints(self, q, qd):
         """At one state: G = dc/dq (n_b, n_q), c, c' = G q' and |d_b'|^2 (n_b,), ``c_b = (|d_b|^2 - L_b^2)/2``."""
@@ -322,19 +529,28 @@ class DynamicModel:
         n_t = self.n_t
         d, d_dot, L_b = t[n_t:], t_dot[n_t:], L[n_t:]
         G = self._sum_dim @ (d.reshape(-1, 1) * self._Ab)
-        return G, 0.5 * (L_b * L_b - self._Lb_sq), L_b * L_dot[n_t:], (d_dot * d_dot) @ self._ones
+        return G, 0.5 * (L_b * L_b - self._Lb_sq), L_b * L_dot[n_t:], np.sum(d_dot * d_dot, axis=-1)
 
     def _law(self, L, L_dot, L0, L0_dot, active):
-        """Tendon forces from lengths and rates: the physical law, or the branches ``active`` (see below)."""
-        law = self._EA / L0 * (L - L0) + self._damping * (L_dot - L0_dot)
-        if active is None:  # the physical law: a tendon pulls only, and only when stretched
-            return np.where(L > L0, np.maximum(law, 0.0), 0.0)
-        return law * active  # one smooth branch per tendon (1: taut, 0: slack), within a segment
+        """Tendon forces from lengths and rates (..., n_t): the physical law, or the branches ``active`` (see below).
 
-    @staticmethod
-    def _rest(rest_lengths, rest_length_rates):
-        L0 = np.asarray(rest_lengths, dtype=float)
-        return L0, (np.zeros_like(L0) if rest_length_rates is None else np.asarray(rest_length_rates, dtype=float))
+        :func:`tenscli.dynamics_kernels.tendon_force` on every entry.
+        """
+        arrays = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (L, L_dot, L0, L0_dot)))
+        lead = arrays[0].shape[:-1]
+        L, L_dot, L0, L0_dot = (self._per_tendon(v, lead) for v in arrays)
+        branch = self._per_tendon(active, lead, kernels.PHYSICAL)
+        return kernels.tendon_law_batch(L, L_dot, L0, L0_dot, self._static_arrays["tendons"],
+                                        branch).reshape(lead + (self.n_t,))
+
+    def _tendon_terms(self, q, qd, rest_lengths, rest_length_rates, active):
+        """F_t (..., n_t) and the generalised tendon force ``-C_t^T F_t`` (..., n_q), Eq. (2.14)-(2.15)."""
+        Q, QD, lead = self._states(q, qd)
+        L0 = self._per_tendon(rest_lengths, lead)
+        L0_dot = self._per_tendon(rest_length_rates, lead)
+        branch = self._per_tendon(active, lead, kernels.PHYSICAL)
+        F, f = kernels.tendon_terms_batch(self.kernel_arrays, Q, QD, L0, L0_dot, branch)
+        return F.reshape(lead + (self.n_t,)), f.reshape(lead + (self.n_q,))
 
     def tendon_forces(self, q, qd, *, rest_lengths, rest_length_rates=None) -> np.ndarray:
         """Tendon forces F_t [N] (tension positive), Eq. (2.15), for states (..., n_q). Shape ``(..., n_t)``.
@@ -353,21 +569,9 @@ class DynamicModel:
         The force is continuous when a tendon goes slack and jumps from 0 to
         ``d_damp e'`` when a slack tendon is re-stretched (a Kelvin-Voigt tendon
         catching). Both branches dissipate: ``dE/dt <= 0`` for constant rest lengths.
+        (:func:`tenscli.dynamics_kernels.tendon_force`.)
         """
-        L0, L0_dot = self._rest(rest_lengths, rest_length_rates)
-        _, _, L, L_dot = self._elements(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
-        return self._law(L[..., : self.n_t], L_dot[..., : self.n_t], L0, L0_dot, None)
-
-    def _tendon_terms(self, t, L, L_dot, L0, L0_dot, active):
-        """Tendon forces F_t (..., n_t) and their generalised force ``-C_t^T F_t`` (Eq. 2.14), (..., n_q).
-
-        From the element kinematics (``t``, ``L``, ``L_dot`` of all elements, tendons first).
-        """
-        n_t = self.n_t
-        L_t = L[..., :n_t]
-        F_t = self._law(L_t, L_dot[..., :n_t], L0, L0_dot, active)
-        f = ((-F_t / L_t)[..., None] * t[..., :n_t, :]).reshape(np.shape(F_t)[:-1] + (-1,)) @ self._At
-        return F_t, f
+        return self._tendon_terms(q, qd, rest_lengths, rest_length_rates, None)[0]
 
     def generalized_forces(self, q, qd, *, rest_lengths, rest_length_rates=None, active=None) -> GeneralizedForces:
         """The terms of the generalised force on the free coordinates, for states (..., n_q) [N].
@@ -376,9 +580,7 @@ class DynamicModel:
         (or the branches ``active``, see :meth:`accelerations`); half bar weights
         ``m G / 2`` per node; loads ``w``.
         """
-        L0, L0_dot = self._rest(rest_lengths, rest_length_rates)
-        t, _, L, L_dot = self._elements(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
-        _, f = self._tendon_terms(t, L, L_dot, L0, L0_dot, active)
+        f = self._tendon_terms(q, qd, rest_lengths, rest_length_rates, active)[1]
         return GeneralizedForces(f, self._weights[self.free_index], self._loads[self.free_index])
 
     def switching_functions(self, q, qd, *, rest_lengths, rest_length_rates=None) -> np.ndarray:
@@ -387,45 +589,61 @@ class DynamicModel:
         A tendon pulls exactly where ``s > 0`` (:meth:`tendon_forces`), and ``s`` is
         continuous in time, so its zeros are the slack/taut transitions that
         :func:`simulate` locates. Shape ``(..., n_t)``.
+        (:func:`tenscli.dynamics_kernels.switching_function`.)
         """
-        L0, L0_dot = self._rest(rest_lengths, rest_length_rates)
-        _, _, L, L_dot = self._elements(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
-        elastic = self._EA / L0 * (L[..., : self.n_t] - L0)
-        return np.minimum(elastic, elastic + self._damping * (L_dot[..., : self.n_t] - L0_dot))
+        Q, QD, lead = self._states(q, qd)
+        L0 = self._per_tendon(rest_lengths, lead)
+        L0_dot = self._per_tendon(rest_length_rates, lead)
+        return kernels.switching_functions_batch(self.kernel_arrays, Q, QD, L0, L0_dot).reshape(lead + (self.n_t,))
 
-    def accelerations(self, q, qd, *, rest_lengths, rest_length_rates=None, active=None) -> Accelerations:
+    def _nodal_loads(self, loads) -> np.ndarray:
+        """External loads w as a flat (n_nodes dim,) array [N]; None: the structure's."""
+        if loads is None:
+            return self._loads
+        w = kernels.kernel_array(np.asarray(loads, dtype=float).reshape(-1))
+        if w.size != self._loads.size:
+            raise ValueError(f"loads must have {self.n_nodes} x {self.dim} entries, got {w.size}")
+        return w
+
+    def accelerations(self, q, qd, *, rest_lengths, rest_length_rates=None, active=None, loads=None) -> Accelerations:
         """Solve the KKT system of the module docstring at one state (q, q') of shape (n_q,).
 
         ``rest_lengths`` L_t0 (n_t,) [m] and ``rest_length_rates`` L_t0' (n_t,) [m/s]
         (default 0). The generalised force is ``f = (-C_t^T F_t + w)`` (Eq. 2.14) on
-        the free coordinates plus the half bar weights. ``active`` (n_t,) of 0/1
+        the free coordinates plus the half bar weights; ``loads`` w (n_nodes, dim) [N]
+        defaults to the structure's. ``active`` (n_t,) of 0/1
         fixes each tendon's branch of the force law (``E A e / L_t0 + d_damp e'``
         where 1, zero where 0) instead of the physical law of :meth:`tendon_forces`;
         :func:`simulate` uses it between transitions so the right-hand side is smooth.
 
-        The KKT system is solved by its Schur complement,
-        ``(G M^-1 G^T) lam = G M^-1 f - gamma``, ``q'' = M^-1 (f - G^T lam)``, with
-        ``M^-1`` computed once.
+        The KKT system is solved by its Schur complement, which is diagonal for a
+        Class 1 structure (:func:`tenscli.dynamics_kernels.accelerations_into`).
         """
-        L0, L0_dot = self._rest(rest_lengths, rest_length_rates)
-        q = np.asarray(q, dtype=float)
-        qd = np.asarray(qd, dtype=float)
-        t, t_dot, L, L_dot = self._elements(q, qd)
-        F_t, f_t = self._tendon_terms(t, L, L_dot, L0, L0_dot, active)
-        f = f_t + self._f_const
-        G, c, c_dot, d_dot_sq = self._constraint_terms(t, t_dot, L, L_dot)
-        w = self.baumgarte_frequency
-        gamma = -d_dot_sq - (2.0 * w) * c_dot - (w * w) * c
-        GMi = G @ self._M_inv
-        lam = self._solve_spd(GMi @ G.T, GMi @ f - gamma)
-        qdd = self._M_inv @ f - lam @ GMi
+        n_t = self.n_t
+        c = kernels.kernel_array
+        L0 = c(np.broadcast_to(np.asarray(rest_lengths, dtype=float), (n_t,)))
+        L0_dot = np.zeros(n_t) if rest_length_rates is None else c(
+            np.broadcast_to(np.asarray(rest_length_rates, dtype=float), (n_t,)))
+        branch = np.full(n_t, kernels.PHYSICAL) if active is None else c(np.asarray(active, dtype=float))
+        qdd, lam, F_t, status = kernels.accelerations(
+            self.kernel_arrays, c(np.asarray(q, dtype=float)), c(np.asarray(qd, dtype=float)),
+            L0, L0_dot, branch, self._nodal_loads(loads),
+        )
+        if status != 0:
+            raise SimulationError("the bar-constraint matrix G M^-1 G^T is singular (a bar whose free coordinates "
+                                  "cannot change its length)")
         return Accelerations(qdd, lam, lam * self.bar_lengths, F_t)
 
-    def rhs(self, t: float, x: np.ndarray, *, rest_lengths: RestLengths, active=None) -> np.ndarray:
-        """x' = [q', q''] (2 n_q,) at time t [s] for the rest-length schedule (or constant array) ``rest_lengths``."""
+    def rhs(self, t: float, x: np.ndarray, *, rest_lengths: RestLengths, active=None, loads=None) -> np.ndarray:
+        """x' = [q', q''] (2 n_q,) at time t [s] for the rest-length schedule (or constant array) ``rest_lengths``.
+
+        ``loads``: w as an array (n_nodes, dim) [N], a callable ``t -> w`` (e.g.
+        :class:`NodalLoads`), or None (the structure's).
+        """
         L0, L0_dot = as_schedule(rest_lengths)(t)
+        w = loads(t) if callable(loads) else loads
         n = self.n_q
-        acc = self.accelerations(x[:n], x[n:], rest_lengths=L0, rest_length_rates=L0_dot, active=active)
+        acc = self.accelerations(x[:n], x[n:], rest_lengths=L0, rest_length_rates=L0_dot, active=active, loads=w)
         return np.concatenate([x[n:], acc.qdd])
 
     def _solve_spd(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -434,7 +652,6 @@ class DynamicModel:
         if info != 0:
             raise SimulationError(f"the bar-constraint matrix G M^-1 G^T is singular (LAPACK info {info})")
         return x
-
     # -- invariants ----------------------------------------------------------------------
     def energy(self, q, qd, *, rest_lengths) -> Energy:
         """Kinetic, gravity, elastic and load energy [J] of states (..., n_q) (see :class:`Energy`).
@@ -444,17 +661,24 @@ class DynamicModel:
         """
         q = np.asarray(q, dtype=float)
         qd = np.asarray(qd, dtype=float)
-        L0 = np.asarray(rest_lengths, dtype=float)
-        kinetic = 0.5 * np.einsum("...i,ij,...j->...", qd, self.mass_matrix, qd)
-        p = self.positions(q).reshape(q.shape[:-1] + (-1,))
         _, _, L, _ = self._elements(q, qd)
-        stretch = np.maximum(L[..., : self.n_t] - L0, 0.0)
+        return self._energy(q, qd, L[..., : self.n_t], np.asarray(rest_lengths, dtype=float))
+
+    def _energy(self, q, qd, L_t, L0) -> Energy:
+        """:meth:`energy` with the tendon lengths L_t (..., n_t) given."""
+        kinetic = 0.5 * np.sum((qd @ self.mass_matrix) * qd, axis=-1)
+        p = self.positions(q).reshape(q.shape[:-1] + (-1,))
+        stretch = np.maximum(L_t - L0, 0.0)
         elastic = 0.5 * np.sum(self._EA / L0 * stretch**2, axis=-1)
         return Energy(kinetic, -(p @ self._weights), elastic, -(p @ self._loads))
 
     def constraint_drift(self, q, qd) -> ConstraintDrift:
         """Relative bar-length error and its rate for states (..., n_q) (see :class:`ConstraintDrift`)."""
         _, _, L, L_dot = self._elements(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        return self._drift(L, L_dot)
+
+    def _drift(self, L, L_dot) -> ConstraintDrift:
+        """:meth:`constraint_drift` from the element lengths and rates (..., n_e)."""
         L_b, L_b_dot = L[..., self.n_t :], L_dot[..., self.n_t :]
         return ConstraintDrift(
             np.max(np.abs(L_b - self.bar_lengths) / self.bar_lengths, axis=-1),
@@ -504,6 +728,8 @@ class DynamicModel:
         return max(candidates)
 
 
+
+
 def equilibrium_state(model: DynamicModel) -> EquilibriumState:
     """The state at rest at the structure's shape and the rest lengths that hold it there.
 
@@ -530,7 +756,7 @@ class Simulation:
     time : (n_s,) [s]
     states : (n_s, 2 n_q) x = [q, q'] [m, m/s]
     positions, velocities : (n_s, n_nodes, dim) [m], [m/s]
-    rest_lengths : (n_s, n_t) [m], the schedule at the samples
+    rest_lengths : (n_s, n_t) [m], the rest lengths at the samples (with a controller: the commanded ones)
     tendon_forces : (n_s, n_t) [N], the physical law of :meth:`DynamicModel.tendon_forces`
     elongations : (n_s, n_t) [m], L_t - L_t0
     slack : (n_s, n_t) bool, True where a tendon carries no force
@@ -540,7 +766,8 @@ class Simulation:
     transitions : every slack/taut transition, in time order
     nfev : right-hand-side evaluations
     segments : integrations between restarts (transitions and breaks)
-    method, rtol, atol : the integrator and its tolerances
+    method, rtol, atol : the integrator and its tolerances (atol per integrated state)
+    controller_states : (n_s, n_c), the states x_c of a :class:`LinearController` (n_c = 0 without)
     """
 
     time: np.ndarray
@@ -560,15 +787,32 @@ class Simulation:
     method: str
     rtol: float
     atol: np.ndarray
+    controller_states: np.ndarray | None = None
 
 
 def _schedule_at(schedule: RestLengthSchedule, times: np.ndarray, n_t: int) -> tuple[np.ndarray, np.ndarray]:
     """The schedule at several times: L_t0 and L_t0', each (len(times), n_t)."""
-    if isinstance(schedule, ConstantRestLengths):
-        L0 = np.broadcast_to(schedule.values, (times.size, n_t))
-        return L0, np.zeros_like(L0)
+    table = getattr(schedule, "rest_length_table", None)
+    if table is not None:
+        return kernels.rest_lengths_batch(table(), kernels.kernel_array(np.asarray(times, dtype=float)))
     values = [schedule(float(t)) for t in times]
     return (np.array([v[k] for v in values], dtype=float).reshape(times.size, n_t) for k in (0, 1))
+
+
+@dataclass(frozen=True)
+class _LeftOf:
+    """A schedule (or loads) seen from inside an integration segment [t, stop): evaluated at ``min(t, t_max)``.
+
+    ``t_max`` is the float just below the segment's stop, so the right-hand side and
+    the switching functions see the left piece of a schedule with a kink there (a
+    break), also in the integrator's last stage at ``t = stop``.
+    """
+
+    fn: Callable
+    t_max: float
+
+    def __call__(self, t):
+        return self.fn(min(t, self.t_max))
 
 
 class _Switches:
@@ -580,7 +824,8 @@ class _Switches:
     (``max(0, -sigma_i s_i)`` at the start plus ``E A`` times a strain of
     :data:`EVENT_MARGIN_STRAIN`) makes every ``g_i`` start positive, so that a
     return across zero is seen; it moves a transition by a force of order
-    1e-15 E A.
+    1e-15 E A. (The compiled integrator does the same in
+    :func:`tenscli.dynamics_kernels.switching_at`.)
     """
 
     def __init__(self, model: DynamicModel, schedule: RestLengthSchedule, active: np.ndarray, x_ref, t0, z0):
@@ -625,6 +870,23 @@ def _first_transition(switches: _Switches, dense, t_old: float, t_new: float, su
     return best_t, best_i
 
 
+def _solver_class(method):
+    """None for the compiled integrator, else the scipy ``OdeSolver`` class of ``method``."""
+    import scipy.integrate
+
+    if isinstance(method, type):
+        return method
+    if method == COMPILED:
+        return None
+    if isinstance(method, str) and method.startswith(SCIPY_PREFIX):
+        name = method[len(SCIPY_PREFIX):]
+        solver = getattr(scipy.integrate, name, None)
+        if isinstance(solver, type) and issubclass(solver, scipy.integrate.OdeSolver):
+            return solver
+    raise ValueError(f"unknown method {method!r}: use {COMPILED!r} (compiled) or "
+                     f"'{SCIPY_PREFIX}NAME' with a scipy.integrate OdeSolver, e.g. 'scipy:DOP853', 'scipy:Radau'")
+
+
 @single_threaded
 def simulate(
     model: DynamicModel,
@@ -636,11 +898,13 @@ def simulate(
     sample_rate: float = 10_000.0,
     rtol: float = DEFAULT_RTOL,
     atol: float | np.ndarray | None = None,
-    method: str = "DOP853",
+    method: str | type = COMPILED,
     breaks: Sequence[float] = (),
     max_step: float = np.inf,
     subdivisions: int = 8,
     max_transitions: int = 100_000,
+    loads: NodalLoads | np.ndarray | None = None,
+    controller: LinearController | None = None,
 ) -> Simulation:
     """Integrate the model from ``x0`` at ``t_start`` to ``t_end`` [s].
 
@@ -653,7 +917,11 @@ def simulate(
     rest_lengths
         The schedule ``t -> (L_t0, L_t0')`` [m, m/s] of the actuated rest lengths,
         or an array of constant rest lengths (n_t,). A schedule with jumps or kinks
-        must list their times in ``breaks`` and be right-continuous there.
+        must list their times in ``breaks`` and be right-continuous there. The
+        compiled integrator needs a tabulated schedule (one with a
+        ``rest_length_table()`` method: :class:`ConstantRestLengths`,
+        :class:`TabulatedRestLengths`, :class:`tenscli.simulate.ReferenceSchedule`);
+        any callable works with a ``scipy:`` method.
     x0
         Initial state [q, q'] (2 n_q,); it should satisfy the bar constraints
         (:func:`equilibrium_state`, :meth:`DynamicModel.project`).
@@ -665,15 +933,24 @@ def simulate(
         the initial positions and to the velocities. Default ``rtol = 1e-10``;
         ``atol`` defaults to ``1e-12 max L_b`` [m] on positions and that times
         :attr:`DynamicModel.characteristic_frequency` [m/s] on velocities (the
-        same error expressed as a velocity of the fastest motion).
+        same error expressed as a velocity of the fastest motion). On the thesis
+        feedforward run these defaults give the max error in p_cont to 2e-8
+        relative (against rtol 1e-13), and tightening both 10x changes it by
+        1.8e-8 relative (``tests/reference/test_simulate_compiled.py``). Looser
+        defaults would still meet the issue's 1e-5 (rtol 1e-9: 2e-7, 20 % fewer
+        evaluations; 1e-8: 2e-6, 36 % fewer), but energy conservation through free
+        vibration degrades in proportion (cross2d: 4e-5 of the added energy at
+        1e-10, 5.5e-4 at 1e-9), and the compiled run is fast enough at 1e-10.
     method
-        An integrator of :mod:`scipy.integrate` (an ``OdeSolver`` name, as for
-        :func:`scipy.integrate.solve_ivp`): ``"DOP853"`` (explicit Runge-Kutta of
-        order 8 with 7th-order dense output; suits the lightly damped oscillations
-        of a tensegrity structure) or ``"Radau"`` (implicit, order 5).
+        ``"DOP853"`` (default): the compiled Dormand-Prince 8(5,3) integrator of
+        :mod:`tenscli.dop853`, the same algorithm as scipy's, with the event
+        location and sampling below inside the compiled loop. ``"scipy:NAME"``: the
+        scipy ``OdeSolver`` NAME driven step by step from Python (``"scipy:DOP853"``,
+        the independent reference; ``"scipy:Radau"``, implicit, order 5), or an
+        ``OdeSolver`` class. The scipy path supports no controller.
     breaks
         Times [s] at which the integrator is restarted because the schedule is
-        not smooth there.
+        not smooth there. The knots of ``loads`` and ``controller`` are added.
     max_step
         Largest integrator step [s].
     subdivisions
@@ -682,6 +959,13 @@ def simulate(
     max_transitions
         Raise :class:`SimulationError` after this many slack/taut transitions
         (a tendon chattering at zero force).
+    loads
+        External nodal loads w(t) of Eq. (2.14): :class:`NodalLoads` (piecewise
+        linear in time) or a constant array (n_nodes, dim) [N]; default the
+        structure's ``loads``. The bar weights are always added.
+    controller
+        A :class:`LinearController` in the loop; its states are integrated with
+        the structure's and returned in ``Simulation.controller_states``.
 
     Returns
     -------
@@ -698,31 +982,53 @@ def simulate(
     zero is located by root finding, the integrator is stopped there, the tendon
     changes branch, and the integrator restarts from that state. No step
     straddles a kink (or, for a catching damped tendon, the force jump).
+    Within an integration segment ``[t, stop)`` the schedule, loads and
+    controller are evaluated at ``min(t, stop^-)`` (the float below ``stop``),
+    so the last stage of a step ending at a break still sees the piece before it.
 
     This is the event location of :func:`scipy.integrate.solve_ivp`, done
-    step by step with its ``OdeSolver`` classes because solve_ivp looks for a
-    sign change only between the ends of a step and so misses a tendon that
-    goes slack and catches again within one step (this happens in cross2d's
-    free vibration). A sample found on the wrong side of its branch afterwards
-    (an excursion shorter than a sub-step) raises :class:`SimulationError`.
+    step by step because solve_ivp looks for a sign change only between the
+    ends of a step and so misses a tendon that goes slack and catches again
+    within one step (this happens in cross2d's free vibration). A sample found
+    on the wrong side of its branch afterwards (an excursion shorter than a
+    sub-step) raises :class:`SimulationError`.
     """
-    import scipy.integrate
-
-    solver_class = getattr(scipy.integrate, method) if isinstance(method, str) else method
+    solver_class = _solver_class(method)
     schedule = as_schedule(rest_lengths)
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (2 * model.n_q,):
         raise ValueError(f"x0 must have shape ({2 * model.n_q},), got {x0.shape}")
     if not t_end > t_start:
         raise ValueError(f"t_end ({t_end:g} s) must be after t_start ({t_start:g} s)")
+    if isinstance(loads, NodalLoads):
+        if loads.table().values.shape[1] != model.n_nodes * model.dim:
+            raise ValueError(f"loads: values must have shape (K, {model.n_nodes}, {model.dim})")
+    elif loads is not None:
+        loads = NodalLoads(np.zeros(1), model._nodal_loads(loads)[None])
+    scale = DEFAULT_ATOL_FRACTION * float(np.max(model.bar_lengths))
     if atol is None:
-        scale = DEFAULT_ATOL_FRACTION * float(np.max(model.bar_lengths))
         atol = np.concatenate([np.full(model.n_q, scale), np.full(model.n_q, scale * model.characteristic_frequency)])
     atol = np.broadcast_to(np.asarray(atol, dtype=float), x0.shape).copy()
     n_samples = int(np.floor((t_end - t_start) * sample_rate * (1 + 1e-12))) + 1
     t_samples = t_start + np.arange(n_samples) / sample_rate
-    stops = sorted({float(b) for b in breaks if t_start < b < t_end} | {float(t_end)})
+    knots = list(breaks)
+    if loads is not None:
+        knots += list(loads.times)
+    if controller is not None:
+        knots += list(controller.knots())
+    stops = sorted({float(b) for b in knots if t_start < b < t_end} | {float(t_end)})
+    run = _simulate_scipy if solver_class is not None else _simulate_compiled
+    return run(model, schedule, x0, t_samples, stops, rtol, atol, solver_class, max_step, subdivisions,
+               max_transitions, loads, controller, scale)
 
+
+def _simulate_scipy(model, schedule, x0, t_samples, stops, rtol, atol, solver_class, max_step, subdivisions,
+                    max_transitions, loads, controller, _scale) -> Simulation:
+    """:func:`simulate` with a scipy ``OdeSolver``, the event logic in Python."""
+    if controller is not None:
+        raise ValueError(f"a controller needs the compiled integrator (method={COMPILED!r})")
+    n_samples = t_samples.size
+    t_start = float(t_samples[0])
     # The integrator works on z = x - x_ref, x_ref = [q(t_start), 0]: the relative tolerance then
     # scales with the motion, not with the distance of the structure from the origin.
     x_ref = np.concatenate([x0[: model.n_q], np.zeros(model.n_q)])
@@ -731,19 +1037,22 @@ def simulate(
     states[0] = x0
     filled = 1  # samples [0, filled) are done
     transitions: list[Transition] = []
-    t, z, nfev, segments = float(t_start), x0 - x_ref, 0, 0
+    t, z, nfev, segments = t_start, x0 - x_ref, 0, 0
     for stop in stops:
-        L0, L0_dot = schedule(t)
+        t_max = float(np.nextafter(stop, -np.inf))
+        left = _LeftOf(schedule, t_max)
+        w = None if loads is None else _LeftOf(loads, t_max)
+        L0, L0_dot = left(t)
         q, qd = model.split(z + x_ref)
         active = model.switching_functions(q, qd, rest_lengths=L0, rest_length_rates=L0_dot) > 0
         if filled == 1:
             branches[0] = active
         while t < stop:
             segments += 1
-            switches = _Switches(model, schedule, active, x_ref, t, z)
+            switches = _Switches(model, left, active, x_ref, t, z)
             branch = active.astype(float)
             solver = solver_class(
-                lambda tt, zz: model.rhs(tt, zz + x_ref, rest_lengths=schedule, active=branch),
+                lambda tt, zz: model.rhs(tt, zz + x_ref, rest_lengths=left, active=branch, loads=w),
                 t, z, stop, rtol=rtol, atol=atol, max_step=max_step,
             )
             hit = None
@@ -766,28 +1075,88 @@ def simulate(
                     active[i] = not active[i]
                     transitions.append(Transition(t, i, bool(active[i])))
                 if len(transitions) > max_transitions:
-                    raise SimulationError(
-                        f"more than {max_transitions} slack/taut transitions by t = {t:.6g} s "
-                        f"(last: tendon {transitions[-1].tendon + 1}); a tendon is chattering at zero force"
-                    )
-    return _sampled(
-        model, schedule, t_samples[:filled], states[:filled], branches[:filled],
-        tuple(transitions), nfev, segments, method, rtol, atol,
+                    raise SimulationError(_too_many(max_transitions, t, transitions[-1].tendon))
+    time = t_samples[:filled]
+    L0, L0_dot = _schedule_at(schedule, time, model.n_t)
+    method = solver_class.__name__
+    return _sampled(model, time, states[:filled], np.zeros((filled, 0)), L0, L0_dot, branches[:filled], tuple(transitions),
+                    nfev, segments, SCIPY_PREFIX + method, rtol, atol)
+
+
+def _too_many(max_transitions, t, tendon) -> str:
+    return (f"more than {max_transitions} slack/taut transitions by t = {t:.6g} s "
+            f"(last: tendon {tendon + 1}); a tendon is chattering at zero force")
+
+
+def _simulate_compiled(model, schedule, x0, t_samples, stops, rtol, atol, _solver_class, max_step, subdivisions,
+                       max_transitions, loads, controller, scale) -> Simulation:
+    """:func:`simulate` with the compiled integrator :func:`tenscli.dop853.integrate`."""
+    from tenscli import dop853
+
+    get_table = getattr(schedule, "rest_length_table", None)
+    if get_table is None:
+        raise ValueError(f"the compiled integrator (method={COMPILED!r}) needs a tabulated rest-length schedule "
+                         "(an array, ConstantRestLengths, TabulatedRestLengths, tenscli.simulate.ReferenceSchedule); "
+                         f"use method='{SCIPY_PREFIX}DOP853' for an arbitrary callable")
+    table = get_table()
+    if table.EA.size != model.n_t:
+        raise ValueError(f"the rest-length schedule has {table.EA.size} tendons, the structure {model.n_t}")
+    n_q, n_t = model.n_q, model.n_t
+    if controller is None:
+        ctl, xc0, atol_c = kernels.no_controller(n_t), np.zeros(0), np.zeros(0)
+    else:
+        ctl, xc0 = controller.table(model), controller.initial_state()
+        default_c = float(np.min(atol[:n_q])) if n_q else scale
+        atol_c = np.broadcast_to(default_c if controller.state_atol is None else np.asarray(controller.state_atol, float),
+                                 xc0.shape).astype(float)
+    w = loads.table() if loads is not None else piecewise_linear(np.zeros(1), model._loads[None])
+    x_full = np.concatenate([x0, xc0])
+    x_ref = kernels.kernel_array(np.concatenate([x0[:n_q], np.zeros(n_q + xc0.size)]))
+    prob = kernels.Problem(model.kernel_arrays, table, w, ctl, x_ref)
+    atol_full = kernels.kernel_array(np.concatenate([atol, atol_c]))
+    n_samples = t_samples.size
+    states = np.empty((n_samples, x_full.size))
+    states[0] = x_full
+    branches = np.empty((n_samples, n_t), dtype=np.bool_)
+    size = max_transitions + n_t + 1
+    tr_time, tr_tendon, tr_taut = np.empty(size), np.empty(size, dtype=np.int64), np.empty(size, dtype=np.bool_)
+    counts = np.zeros(5, dtype=np.int64)
+    code, t_code = dop853.integrate(
+        prob, dop853.TABLEAU, x_full - x_ref, float(t_samples[0]), np.array(stops, dtype=float), t_samples,
+        float(rtol), atol_full, float(max_step), int(subdivisions), int(max_transitions),
+        EVENT_MARGIN_STRAIN * model._EA, states, branches, tr_time, tr_tendon, tr_taut, counts,
     )
+    filled, nfev, segments, n_tr = (int(c) for c in counts[:4])
+    if code == dop853.STEP_TOO_SMALL:
+        raise SimulationError(f"integration failed at t = {t_code:.6g} s: required step size is less than spacing between numbers.")
+    if code == dop853.SINGULAR_CONSTRAINTS:
+        raise SimulationError(f"the bar-constraint matrix G M^-1 G^T became singular at t = {t_code:.6g} s")
+    if code == dop853.ROOT_NOT_FOUND:
+        raise SimulationError(f"the transition of tendon {counts[4] + 1} near t = {t_code:.6g} s could not be located")
+    if code == dop853.TOO_MANY_TRANSITIONS:
+        raise SimulationError(_too_many(max_transitions, t_code, int(tr_tendon[n_tr - 1])))
+    transitions = tuple(Transition(float(tr_time[k]), int(tr_tendon[k]), bool(tr_taut[k])) for k in range(n_tr))
+    time, X = t_samples[:filled], states[:filled]
+    L0, L0_dot, _ = kernels.commanded_rest_lengths_batch(prob, time, X)
+    return _sampled(model, time, X[:, : 2 * n_q].copy(), X[:, 2 * n_q :].copy(), L0, L0_dot, branches[:filled],
+                    transitions, nfev, segments, COMPILED, rtol, atol_full)
 
 
-def _sampled(model, schedule, time, X, branches, transitions, nfev, segments, method, rtol, atol) -> Simulation:
+def _sampled(model, time, X, Xc, L0, L0_dot, branches, transitions, nfev, segments, method, rtol, atol) -> Simulation:
     """Derived per-sample quantities of a simulation (vectorised over samples).
 
+    ``L0``, ``L0_dot`` (n_s, n_t) are the rest lengths and rates at the samples (the
+    schedule's, right-continuous at breaks, with a controller's contribution).
     Also checks that every sample lies on the side of each tendon's switching
     function that its integration branch assumed; a sample on the other side
     means a slack excursion shorter than a sub-step went unseen.
     """
     q, qd = model.split(X)
-    L0, L0_dot = _schedule_at(schedule, time, model.n_t)
-    _, _, L, L_dot = model._elements(q, qd)
-    L, L_dot = L[:, : model.n_t], L_dot[:, : model.n_t]
-    s = model.switching_functions(q, qd, rest_lengths=L0, rest_length_rates=L0_dot)
+    _, _, L_all, L_dot_all = model._elements(q, qd)
+    L, L_dot = L_all[:, : model.n_t], L_dot_all[:, : model.n_t]
+    tendons = model.kernel_arrays.tendons
+    c = kernels.kernel_array
+    s = kernels.switching_batch(c(L), c(L_dot), c(L0), c(L0_dot), tendons)
     wrong = np.where(branches, s, -s) < -MISSED_TRANSITION_STRAIN * model._EA
     if wrong.any():
         k, i = np.argwhere(wrong)[0]
@@ -796,7 +1165,7 @@ def _sampled(model, schedule, time, X, branches, transitions, nfev, segments, me
             "stepped over its transition (an excursion within one sub-step); raise subdivisions or lower max_step"
         )
     forces = model._law(L, L_dot, L0, L0_dot, None)
-    drift = model.constraint_drift(q, qd)
+    drift = model._drift(L_all, L_dot_all)
     return Simulation(
         time=time,
         states=X,
@@ -808,11 +1177,12 @@ def _sampled(model, schedule, time, X, branches, transitions, nfev, segments, me
         slack=forces <= 0.0,
         length_drift=drift.length,
         rate_drift=drift.rate,
-        energy=model.energy(q, qd, rest_lengths=L0),
+        energy=model._energy(q, qd, L, L0),
         transitions=transitions,
         nfev=nfev,
         segments=segments,
-        method=str(method if isinstance(method, str) else method.__name__),
+        method=method,
         rtol=rtol,
         atol=atol,
+        controller_states=Xc,
     )

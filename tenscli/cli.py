@@ -196,41 +196,60 @@ def plan(
 def simulate(
     plan_artifact: Path = typer.Argument(..., help="Plan artifact (HDF5) from tenscli plan.", show_default=False),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the simulation artifact (HDF5) here."),
+    controller: Optional[Path] = typer.Option(None, "--controller", help="Controller artifact (HDF5) from tenscli synth: feedback in the loop (Fig. 5.17)."),
     t_traj: float = typer.Option(1.0, "--t-traj", min=1e-6, help="Trajectory time T_traj [s] (thesis: 1 s)."),
     t_end: float = typer.Option(1.5, "--t-end", min=1e-6, help="Simulated time [s] (thesis: 1.5 s)."),
+    timing: str = typer.Option("linear", "--timing", help="linear: constant pace, abrupt stop at T_traj (the thesis); "
+                                                         "smooth: minimum-jerk time law, starts and stops at rest (Section 5.3.3)."),
     feedforward: str = typer.Option("eq_3_21", "--feedforward",
                                     help="eq_3_21: rest lengths from interpolated p_ref and F_t,ref (Eq. 3.21); "
                                          "interpolate: interpolate L_t0,ref directly."),
+    perturb: list[str] = typer.Option([], "--perturb", help="Initial displacement NODEDIR=METRES, e.g. 5y=1e-4 (repeatable); projected onto the bar lengths."),
+    disturbance: list[str] = typer.Option([], "--disturbance", help="Force pulse NODEDIR=NEWTON@T0:T1, e.g. 11y=-20@0.5:0.51 (repeatable; 0.1 ms ramps)."),
     sample_rate: float = typer.Option(10_000.0, "--sample-rate", min=1.0, help="Output samples per second [Hz]."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No warnings on stderr."),
 ) -> None:
-    """Nonlinear feedforward simulation of a planned shape change (Section 5.2.2).
+    """Nonlinear simulation of a planned shape change: feedforward (Section 5.2.2), with --controller feedback (5.3.3).
 
     Example: tenscli simulate build/plan.h5 -o build/sim.h5 --t-traj 1 --t-end 1.5
+    Example: tenscli simulate build/plan.h5 --controller build/ctrl.h5 --timing smooth -o build/sim_fb.h5
     """
     from tenscli.artifacts import Provenance, read_artifact, write_artifact
     from tenscli.errors import ArtifactError
     from tenscli.model.spec import StructureSpec
     from tenscli.model.structure import Structure
     from tenscli.report import format_simulation
-    from tenscli.simulate import EQ_3_21, INTERPOLATE, feedforward_datasets, feedforward_summary, run_feedforward
+    from tenscli.simulate import (EQ_3_21, INTERPOLATE, LINEAR, SMOOTH, controller_schedule, disturbance_loads,
+                                  feedforward_datasets, feedforward_summary, parse_nodal_values, run_feedforward)
 
     if feedforward not in (EQ_3_21, INTERPOLATE):
         raise ArtifactError(f"--feedforward: expected '{EQ_3_21}' or '{INTERPOLATE}', got '{feedforward}'")
+    if timing not in (LINEAR, SMOOTH):
+        raise ArtifactError(f"--timing: expected '{LINEAR}' or '{SMOOTH}', got '{timing}'")
     art = read_artifact(plan_artifact, "plan")
     if int(art.attrs.get("complete", 0)) != 1:
         raise ArtifactError(f"{plan_artifact}: a partial plan (failed at step {art.attrs.get('failed_step')}); re-plan first")
     structure = Structure.from_spec(StructureSpec.model_validate_json(art.structure_json))
-    run = run_feedforward(structure, p_ref=art.data["plan/p_ref"], tendon_forces=art.data["plan/tendon_forces"],
-                          rest_lengths=art.data["plan/rest_lengths"], t_traj=t_traj, t_end=t_end,
-                          mode=feedforward, sample_rate=sample_rate)
+    P = art.data["plan/p_ref"]
+    upstream = (art.provenance_entry(),)
+    schedule = None
+    if controller is not None:
+        ctrl = read_artifact(controller, "synth")
+        schedule = controller_schedule(ctrl, art.structure_json, P.shape[0])
+        upstream += (ctrl.provenance_entry(),)
+    perturbation = parse_nodal_values(structure, perturb, "--perturb") if perturb else None
+    loads = disturbance_loads(structure, disturbance, t_end) if disturbance else None
+    run = run_feedforward(structure, p_ref=P, tendon_forces=art.data["plan/tendon_forces"],
+                          rest_lengths=art.data["plan/rest_lengths"], t_traj=t_traj, t_end=t_end, mode=feedforward,
+                          sample_rate=sample_rate, controller=schedule, timing=timing, perturbation=perturbation, loads=loads)
     summary = feedforward_summary(run)
     typer.echo(json.dumps(summary, indent=2) if as_json else format_simulation(summary))
     if output is not None:
-        provenance = Provenance(art.attrs["input_path"], art.attrs["input_sha256"], art.structure_json,
-                                (art.provenance_entry(),))
-        attrs = {"feedforward": feedforward, "t_traj_s": t_traj, "t_end_s": t_end, "sample_rate_hz": sample_rate}
+        provenance = Provenance(art.attrs["input_path"], art.attrs["input_sha256"], art.structure_json, upstream)
+        attrs = {"feedforward": feedforward, "t_traj_s": t_traj, "t_end_s": t_end, "sample_rate_hz": sample_rate,
+                 "timing": timing, "feedback": int(controller is not None),
+                 "perturb": json.dumps(perturb), "disturbance": json.dumps(disturbance)}
         write_artifact(output, stage="simulate", provenance=provenance, datasets=feedforward_datasets(run), attrs=attrs)
 
 

@@ -80,14 +80,20 @@ def format_simulation(summary: dict) -> str:
         for e in slack[:6]
     ) + (f" (+{len(slack) - 6} more)" if len(slack) > 6 else "")
     return "\n".join([
-        f"{s['structure']}: feedforward ({s['feedforward']}), T_traj {s['t_traj [s]']:g} s, simulated {s['t_end [s]']:g} s, {s['samples']} samples",
+        f"{s['structure']}: {'feedforward + feedback' if s.get('feedback') else 'feedforward'} ({s['feedforward']}, "
+        f"{s.get('timing', 'linear')} timing), T_traj {s['t_traj [s]']:g} s, simulated {s['t_end [s]']:g} s, {s['samples']} samples",
         f"  error in p_cont: max {s['max_error [m]']:.4e} m ({s['max_error_at']['direction']} at {s['max_error_at']['time [s]']:.4f} s), "
         f"RMS {s['rms_error [m]']:.4e} m",
-        f"  residual vibration after T_traj: {_fmt(s['residual_vibration [m]'], '.4e')} m (half peak-to-peak)",
+        f"  residual vibration after T_traj: {_fmt(s['residual_vibration [m]'], '.4e')} m (half peak-to-peak), "
+        f"decaying at {_fmt(s.get('residual_decay_rate [1/s]'), '.3g')} 1/s",
         f"  slack: {events or 'none'}",
-        f"  bar-length drift: {s['max_bar_length_drift [1]']:.1e}; integrator {s['integrator']['method']}, "
+        f"  bar-length drift: {s['max_bar_length_drift [1]']:.1e}; energy {s['energy [J]']['initial']:.6g} -> "
+        f"{s['energy [J]']['final']:.6g} J; integrator {s['integrator']['method']}, "
         f"rtol {s['integrator']['rtol']:g}, {s['integrator']['rhs_evaluations']} evaluations",
-    ])
+    ] + ([f"  feedback: rest-length corrections max {fb['max_correction [m]']:.3e} m (tendon {fb['at_tendon']} at "
+          f"{fb['at_time [s]']:.4f} s), RMS {fb['rms_correction [m]']:.3e} m"] if (fb := s.get("feedback")) else [])
+      + ([f"  closest elements: clearance {c['clearance [m]']:.4e} m (elements {c['elements'][0]}, {c['elements'][1]} at "
+          f"{c['time [s]']:.4f} s)"] if (c := s.get("min_element_clearance")) else []))
 
 
 def format_linear(summary: dict) -> str:

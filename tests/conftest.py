@@ -56,3 +56,13 @@ def thesis_linear(thesis_plan):
     assert result.returncode == 0, result.stderr
     out.with_suffix(".json").write_text(result.stdout)
     return out
+
+
+@pytest.fixture(scope="session")
+def thesis_controllers(thesis_linear):
+    """H2 controllers (default synth) at the 53 thesis operating points, built once per test session."""
+    out = thesis_linear.parent / "ctrl.h5"
+    result = run_cli("synth", thesis_linear, "-o", out, "--json", "-q", "--workers", "2")
+    assert result.returncode == 0, result.stderr
+    out.with_suffix(".json").write_text(result.stdout)
+    return out

@@ -3,7 +3,7 @@ the artifact's own arrays, and what a figure computes (Fig. 5.11 from A, B, C, D
 responses of Fig. B.3 from the linear model and the controller) is checked against python-control.
 
 The artifacts: the session's thesis plan and linear models (``thesis_plan``, ``thesis_linear``),
-and controllers designed on them once for this module (``tenscli synth --workers 2``).
+and the controllers designed on them (session fixtures, ``tenscli synth --workers 2``).
 """
 
 from __future__ import annotations
@@ -24,12 +24,9 @@ SYNTH_FIGURES = {"synth_damping", "synth_poles", "synth_sensitivities", "synth_s
 
 
 @pytest.fixture(scope="module")
-def controllers(thesis_linear, tmp_path_factory):
-    """(path, the command's JSON summary) of the default controllers at the 53 thesis points."""
-    out = tmp_path_factory.mktemp("plot_control") / "ctrl.h5"
-    result = run_cli("synth", thesis_linear, "-o", out, "--json", "-q", "--workers", "2")
-    assert result.returncode == 0, result.stderr
-    return out, json.loads(result.stdout)
+def controllers(thesis_controllers):
+    """(path, the command's JSON summary) of the default controllers at the 53 thesis points (session fixture)."""
+    return thesis_controllers, json.loads(thesis_controllers.with_suffix(".json").read_text())
 
 
 @pytest.fixture(scope="module")

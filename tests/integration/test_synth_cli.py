@@ -10,11 +10,8 @@ from tests.conftest import run_cli
 
 
 @pytest.fixture(scope="module")
-def controllers(thesis_linear):
-    out = thesis_linear.parent / "ctrl.h5"
-    result = run_cli("synth", thesis_linear, "-o", out, "--json", "-q", "--workers", "2")
-    assert result.returncode == 0, result.stderr
-    return out, json.loads(result.stdout)
+def controllers(thesis_controllers):
+    return thesis_controllers, json.loads(thesis_controllers.with_suffix(".json").read_text())
 
 
 def test_stable_and_damped_at_every_thesis_point(controllers):

@@ -17,7 +17,8 @@ OUT := $(BUILD)/$(NAME)
 PYTEST_ARGS ?=
 
 .DELETE_ON_ERROR:
-.PHONY: example test bench venv clean
+.PHONY: example test bench venv clean FORCE
+.SECONDARY:
 
 venv: $(STAMP)
 
@@ -27,9 +28,27 @@ $(STAMP): pyproject.toml
 	touch $@
 
 HAS_PLAN := $(or $(PLAN),$(shell grep -qs '^plan:' $(STRUCTURE) && echo yes))
-example: $(OUT)/statics.h5 $(if $(HAS_PLAN),$(OUT)/plan.h5 $(OUT)/sim_feedforward.h5)
+# A controller needs the measured directions p_cont (the structure's `controlled` list, Eq. 5.2).
+HAS_CONTROL := $(and $(HAS_PLAN),$(shell grep -qs '^controlled:' $(STRUCTURE) && echo yes))
+SYNTH ?= $(wildcard structures/synth/$(NAME).yaml)
+WORKERS ?= 2
+FIG := $(OUT)/figures
+ARTIFACTS := $(OUT)/statics.h5 $(if $(HAS_PLAN),$(OUT)/plan.h5 $(OUT)/lin.h5 $(OUT)/sim_feedforward.h5) \
+             $(if $(HAS_CONTROL),$(OUT)/ctrl.h5 $(OUT)/sim_feedback.h5)
+FIGURES := $(patsubst $(OUT)/%.h5,$(FIG)/%/.done,$(ARTIFACTS)) $(if $(HAS_CONTROL),$(FIG)/compare/.done)
 
-$(OUT)/statics.h5: $(STRUCTURE) $(STAMP)
+example: $(ARTIFACTS) $(FIGURES)
+
+# The statics depends on the structure without its plan section: this stamp is rewritten only when that
+# part changes (the recipe always runs; Make compares the stamp's time afterwards), so editing the plan
+# section reruns plan and the later stages only.
+$(OUT)/.structure: $(STRUCTURE) $(STAMP) FORCE
+	@mkdir -p $(@D)
+	@$(BIN)/python -c "import sys, yaml, json, hashlib; d = yaml.safe_load(open(sys.argv[1])); d.pop('plan', None); \
+	  print(hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest())" $(STRUCTURE) > $@.new
+	@cmp -s $@.new $@ && rm $@.new || mv $@.new $@
+
+$(OUT)/statics.h5: $(OUT)/.structure
 	@mkdir -p $(@D)
 	$(BIN)/tenscli statics $(STRUCTURE) -o $@ > $(OUT)/statics.txt
 	@cat $(OUT)/statics.txt
@@ -39,9 +58,30 @@ $(OUT)/plan.h5: $(STRUCTURE) $(PLAN) $(STAMP)
 	$(BIN)/tenscli plan $(STRUCTURE) $(PLAN) -o $@ > $(OUT)/plan.txt
 	@cat $(OUT)/plan.txt
 
+$(OUT)/lin.h5: $(OUT)/plan.h5
+	$(BIN)/tenscli linearize $< -o $@ --workers $(WORKERS) > $(OUT)/lin.txt
+	@cat $(OUT)/lin.txt
+
+$(OUT)/ctrl.h5: $(OUT)/lin.h5 $(SYNTH)
+	$(BIN)/tenscli synth $< $(SYNTH) -o $@ --workers $(WORKERS) > $(OUT)/ctrl.txt
+	@cat $(OUT)/ctrl.txt
+
 $(OUT)/sim_feedforward.h5: $(OUT)/plan.h5
 	$(BIN)/tenscli simulate $< -o $@ > $(OUT)/sim_feedforward.txt
 	@cat $(OUT)/sim_feedforward.txt
+
+$(OUT)/sim_feedback.h5: $(OUT)/plan.h5 $(OUT)/ctrl.h5
+	$(BIN)/tenscli simulate $< --controller $(OUT)/ctrl.h5 -o $@ > $(OUT)/sim_feedback.txt
+	@cat $(OUT)/sim_feedback.txt
+
+# Figures of each artifact into figures/<artifact>/; the stamp file marks a complete set.
+$(FIG)/%/.done: $(OUT)/%.h5
+	$(BIN)/tenscli plot $< -o $(@D)
+	@touch $@
+
+$(FIG)/compare/.done: $(OUT)/sim_feedforward.h5 $(OUT)/sim_feedback.h5
+	$(BIN)/tenscli plot $^ -o $(@D)
+	@touch $@
 
 test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)

@@ -13,6 +13,11 @@ Figures and targets (from the issues):
   whole-trajectory optimisation; the 3-D tower bending plan, with time per step.
 * BLAS threads: the thesis plan with two BLAS threads against one, as a ratio
   (why stages run single-threaded, see tenscli/blas.py).
+* the 1.5 s thesis2d feedforward run with the compiled integrator: warm time,
+  real-time factor (target >= 3), RHS evaluations, first call, and ``tenscli simulate``
+  processes with an empty and a filled numba cache (:func:`dynamics_figures`);
+* the 1.5 s thesis2d feedforward run (T_traj 1 s) beside MuJoCo's time for the
+  same 1.5 s at equal accuracy, with real-time factors (:func:`mujoco_figures`).
 """
 
 from __future__ import annotations
@@ -98,22 +103,161 @@ def main() -> None:
     tower_s = Structure.from_spec(tower)
     t = timed(lambda: run_plan(tower_s, bend), 1)
     row("plan tower3d bend, 25 points, step by step", 1, t, None, f"{t / bend.steps * 1e3:.0f} ms/step")
-    linearize_figures(thesis, run_plan(thesis, thesis.spec.plan, whole_trajectory=False), row)
+    thesis_plan = run_plan(thesis, thesis.spec.plan, whole_trajectory=False)
+    linearize_figures(thesis, thesis_plan, row)
+    synth_figures(thesis, thesis_plan, row)
+    dynamics_figures(thesis, thesis_plan, row)
+    mujoco_figures(thesis, thesis_plan, row)
     print("ratio = median / target; below 1 meets the target.")
+
+
+def _operating_points(plan_result):
+    import numpy as np
+
+    from tenscli.linearize import OperatingPoints
+
+    pts = plan_result.points
+    return OperatingPoints(np.array([p.P for p in pts]), np.array([p.statics.tendon_forces for p in pts]),
+                           np.array([p.rest_lengths for p in pts]), "plan")
 
 
 def linearize_figures(thesis, plan_result, row) -> None:
     """Linearising all 53 thesis operating points (library call, warm) with 1 and 2 worker processes; target 2 s."""
-    import numpy as np
+    from tenscli.linearize import linearize_points
 
-    from tenscli.linearize import OperatingPoints, linearize_points
-
-    pts = plan_result.points
-    points = OperatingPoints(np.array([p.P for p in pts]), np.array([p.statics.tendon_forces for p in pts]),
-                             np.array([p.rest_lengths for p in pts]), "plan")
+    points = _operating_points(plan_result)
     for workers in (1, 2):
         t = timed(lambda: linearize_points(thesis, points, workers=workers), 3)
         row(f"linearize thesis2d, 53 points, {workers} worker(s)", 3, t, 2.0, f"{t / 53 * 1e3:.1f} ms/point")
+
+
+def synth_figures(thesis, plan_result, row) -> None:
+    """H2 synthesis and closed-loop analysis at all 53 thesis operating points (library call), 1 and 2 workers; target 5 s."""
+    import numpy as np
+
+    from tenscli.linearize import linearize_points
+    from tenscli.synth.spec import SynthSpec
+    from tenscli.synth.stage import LinearPlants, run_synth
+
+    lin = linearize_points(thesis, _operating_points(plan_result), outputs=("controlled", "tendon_lengths", "tendon_forces"))
+    n_r, n_t = thesis.controlled.size, thesis.n_tendons
+    C, D = np.array([m.C for m in lin.models]), np.array([m.D for m in lin.models])
+    EA = thesis.tendon_youngs_modulus * thesis.tendon_area
+    plants = LinearPlants(np.array([m.A for m in lin.models]), np.array([m.B for m in lin.models]), C[:, :n_r],
+                          C[:, n_r + n_t:], D[:, n_r + n_t:], C[:, n_r:n_r + n_t], lin.points.L0 / EA,
+                          lin.models[0].output_names[:n_r], lin.models[0].input_names)
+    for workers in (1, 2):
+        t = timed(lambda: run_synth(plants, SynthSpec(), workers=workers), 1)
+        row(f"synth thesis2d, 53 points, {workers} worker(s)", 1, t, 5.0, f"{t / 53 * 1e3:.0f} ms/point")
+
+
+def dynamics_figures(thesis, plan_result, row) -> None:
+    """The 1.5 s thesis2d feedforward run (T_traj 1 s) with the compiled integrator; target RTF >= 3 (0.5 s).
+
+    Library call (:func:`tenscli.simulate.run_feedforward`, default method and tolerances):
+    the first call of this process (numba's on-disk cache already filled by an
+    earlier process, or compiling now if it is empty), then the warm median, the
+    real-time factor and the right-hand-side evaluations. Then ``tenscli simulate``
+    as processes with an empty numba cache (``NUMBA_CACHE_DIR`` a new directory:
+    everything compiled) and again with that cache filled.
+    """
+    import tempfile
+
+    import numpy as np
+
+    from tenscli.simulate import run_feedforward
+
+    pts = plan_result.points
+    refs = {"p_ref": np.array([p.P for p in pts]), "tendon_forces": np.array([p.statics.tendon_forces for p in pts]),
+            "rest_lengths": np.array([p.rest_lengths for p in pts])}
+    t_end = 1.5
+    t0 = time.perf_counter()
+    run = run_feedforward(thesis, **refs)
+    first = time.perf_counter() - t0
+    warm = timed(lambda: run_feedforward(thesis, **refs), 5)
+    row("feedforward thesis2d 1.5 s: compiled DOP853 (warm)", 5, warm, t_end / 3,
+        f"RTF {t_end / warm:.1f}, {run.simulation.nfev} RHS evaluations, {run.simulation.segments} segments")
+    row("  first call in this process (numba cache on disk)", 1, first)
+    with tempfile.TemporaryDirectory() as tmp:
+        plan = Path(tmp) / "plan.h5"
+        process("plan", str(STRUCTURES / "thesis2d.yaml"), "-o", str(plan), "-q")
+        env = os.environ | {"NUMBA_CACHE_DIR": str(Path(tmp) / "numba")}
+
+        def simulate_process():
+            subprocess.run([sys.executable, "-m", "tenscli", "simulate", str(plan), "-q"], check=True,
+                           capture_output=True, env=env)
+
+        cold = timed(simulate_process, 1)
+        row("tenscli simulate (process), empty numba cache", 1, cold, None, "compiles every kernel")
+        row("tenscli simulate (process), numba cache filled", 3, timed(simulate_process, 3))
+
+
+def mujoco_figures(thesis, plan_result, row) -> None:
+    """The 1.5 s thesis2d feedforward run: ours (warm) beside MuJoCo at equal accuracy, with real-time factors.
+
+    Accuracy criterion: the largest nodal position difference from our run at
+    rtol 1e-13 (the reference), relative to the motion amplitude
+    ``max |P(t) - P(0)|`` (5 cm), at most 1e-5. MuJoCo runs the exported MJCF
+    (RK4, with the rest-length-rate motors); the scheduled rest lengths L_t0(t)
+    (``simulate.ReferenceSchedule``, Eq. 3.21) are written into
+    ``model.tendon_lengthspring`` and ``tendon_stiffness`` at the middle of every
+    step (:func:`tenscli.mjcf.simulate_mujoco`), so its error is second order in
+    the step. The step is halved from 1e-4 s (RK4 is stable up to 3.8e-4 s for
+    the fastest mode, 7.4e3 rad/s) until the criterion holds, compared at the
+    10 kHz samples. Also printed: MuJoCo's ``mj_step`` alone for the same number
+    of steps, without the per-step schedule updates from Python.
+    """
+    import dataclasses
+
+    import numpy as np
+
+    try:
+        import mujoco
+    except ImportError:
+        print("mujoco not installed (pip install -e '.[test]'): MuJoCo figures skipped")
+        return
+    from tenscli import mjcf
+    from tenscli.simulate import run_feedforward
+
+    pts = plan_result.points
+    refs = {"p_ref": np.array([p.P for p in pts]), "tendon_forces": np.array([p.statics.tendon_forces for p in pts]),
+            "rest_lengths": np.array([p.rest_lengths for p in pts])}
+    t_end = 1.5
+    ours = run_feedforward(thesis, **refs)  # warm-up
+    t_ours = timed(lambda: run_feedforward(thesis, **refs), 3)
+    reference = run_feedforward(thesis, **refs, rtol=1e-13).simulation.positions
+    amplitude = float(np.max(np.abs(reference - reference[0])))
+
+    def error(P) -> float:
+        return float(np.max(np.abs(P - reference))) / amplitude
+
+    row("feedforward thesis2d 1.5 s: ours (DOP853)", 3, t_ours, None,
+        f"RTF {t_end / t_ours:.2f}, error {error(ours.simulation.positions):.1e} of {amplitude * 1e3:.0f} mm")
+    schedule = ours.schedule
+    start = dataclasses.replace(thesis, nodes=refs["p_ref"][0])
+    step = 1e-4  # h w_max = 0.74 for the fastest mode; a whole number of steps per 0.1 ms sample
+    while True:
+        model, data = mjcf.load_model(start, schedule(0.0)[0], timestep=step, rest_length_rate_motors=True)
+
+        def run(model=model, data=data):
+            mujoco.mj_resetData(model, data)
+            return mjcf.simulate_mujoco(model, data, start, t_end=t_end, rest_lengths=schedule)
+
+        err = error(run().positions)
+        if err <= 1e-5 or step < 1e-6:
+            break
+        step /= 2
+    t_mj = timed(run, 3)
+    row(f"feedforward thesis2d 1.5 s: MuJoCo RK4 h = {step:g} s", 3, t_mj, None,
+        f"RTF {t_end / t_mj:.2f}, error {err:.1e} (criterion 1e-5)")
+    n_steps = round(t_end / step)
+
+    def engine():
+        mujoco.mj_resetData(model, data)
+        mujoco.mj_step(model, data, nstep=n_steps)
+
+    t_engine = timed(engine, 3)
+    row(f"  MuJoCo mj_step alone, {n_steps} steps", 3, t_engine, None, f"{t_engine / n_steps * 1e6:.0f} us/step")
 
 
 if __name__ == "__main__":

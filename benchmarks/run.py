@@ -149,6 +149,24 @@ def synth_figures(thesis, plan_result, row) -> None:
     for workers in (1, 2):
         t = timed(lambda: run_synth(plants, SynthSpec(), workers=workers), 1)
         row(f"synth thesis2d, 53 points, {workers} worker(s)", 1, t, 5.0, f"{t / 53 * 1e3:.0f} ms/point")
+    feedback_figures(thesis, plan_result, run_synth(plants, SynthSpec()), row)
+
+
+def feedback_figures(thesis, plan_result, synth_result, row) -> None:
+    """The closed-loop 1.5 s thesis run (T_traj 1 s) with the synthesised controllers: wall time and real-time factor (target 1)."""
+    import numpy as np
+
+    from tenscli.simulate import ControllerSchedule, run_feedforward
+
+    pts = plan_result.points
+    refs = {"p_ref": np.array([p.P for p in pts]), "tendon_forces": np.array([p.statics.tendon_forces for p in pts]),
+            "rest_lengths": np.array([p.rest_lengths for p in pts])}
+    ks = [d.controller for d in synth_result.points]
+    schedule = ControllerSchedule(np.array([k.A for k in ks]), np.array([k.B for k in ks]), np.array([k.C for k in ks]),
+                                  np.array([k.D for k in ks]), np.arange(thesis.n_tendons))
+    run_feedforward(thesis, **refs, t_end=0.01, controller=schedule)  # warm-up (compiled kernels)
+    t = timed(lambda: run_feedforward(thesis, **refs, controller=schedule), 1)
+    row("closed loop thesis2d 1.5 s (feedforward + H2 feedback)", 1, t, 1.5, f"RTF {1.5 / t:.2f}")
 
 
 def dynamics_figures(thesis, plan_result, row) -> None:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tenscli.linearize import Modes, modes
+from tenscli.linearize import Modes
 from tenscli.synth.h2 import Controller
 
 
@@ -47,10 +47,6 @@ def closed_loop(A, B, C_m, K: Controller, sign: float = -1.0) -> np.ndarray:
     """A of the loop plant (A, B, C_m) with ``u = sign * K(m)`` (sign -1: ``u = K(r - m)`` at r = 0)."""
     Dk = sign * K.D
     return np.block([[A + B @ Dk @ C_m, B @ K.C], [sign * K.B @ C_m, K.A]])
-
-
-def closed_loop_modes(A_cl: np.ndarray) -> Modes:
-    return modes(A_cl)
 
 
 def min_damping_below(md: Modes, f_max: float) -> float:

@@ -19,9 +19,8 @@ from typing import Callable
 import numpy as np
 
 from tenscli.errors import ArtifactError
-from tenscli.synth.analysis import (
-    FrequencyResponses, closed_loop, feedback_part, frequency_responses, min_damping_below, modes,
-)
+from tenscli.linearize import modes
+from tenscli.synth.analysis import FrequencyResponses, closed_loop, feedback_part, frequency_responses, min_damping_below
 from tenscli.synth.h2 import Controller, closed_loop_weighted, h2_controller, h2_norm, reduce, state_scaling
 from tenscli.synth.plant import PlantModel, augmented_plant, check_rank_conditions
 from tenscli.synth.spec import SynthSpec

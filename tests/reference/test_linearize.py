@@ -241,7 +241,6 @@ def test_dc_gain_matches_re_solved_nonlinear_equilibria(thesis_point):
     s, eq, lz, lm = thesis_point
     m, chart = lz.model, lz.chart
     q0 = m.coordinates(s.nodes)
-    n = chart.independent.size
     delta = 1e-6
 
     def equilibrium(L0):

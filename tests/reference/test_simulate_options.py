@@ -3,7 +3,6 @@
 import dataclasses
 
 import numpy as np
-import pytest
 
 from tenscli.checks.collision import collisions
 from tenscli.simulate import SMOOTH, disturbance_loads, min_element_distance, operating_point_times, parse_nodal_values, run_feedforward

@@ -14,7 +14,7 @@ from tenscli.dynamics import DynamicModel, equilibrium_state
 from tenscli.linearize import Linearizer
 from tenscli.synth.h2 import Controller, closed_loop_weighted, h2_controller, h2_norm, reduce, state_scaling
 from tenscli.synth.plant import PlantModel, augmented_plant, check_rank_conditions
-from tenscli.synth.spec import Filter, Filters, SynthSpec, highpass, lowpass
+from tenscli.synth.spec import Filter, Filters, SynthSpec, lowpass
 from tenscli.errors import StructureError
 from tests.conftest import load
 

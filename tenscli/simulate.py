@@ -298,6 +298,7 @@ def feedforward_datasets(run: FeedforwardRun) -> dict:
         "controlled": Dataset(run.controlled, "1", "flat indices node*dim + direction (0-based) of p_cont"),
         "rest_lengths": Dataset(sim.rest_lengths, "m", "feedforward rest lengths L_t0(t)"),
         "tendon_forces": Dataset(sim.tendon_forces, "N", "tendon forces, Eq. (2.15)"),
+        "tendon_lengths": Dataset(sim.elongations + sim.rest_lengths, "m", "tendon lengths L_t, Eq. (2.4)"),
         "elongations": Dataset(sim.elongations, "m", "L_t - L_t0"),
         "slack": Dataset(sim.slack.astype(np.int8), "1", "1 where a tendon carries no force"),
         "invariants/bar_length_drift": Dataset(sim.length_drift, "1", "max |L_b - L_b0| / L_b0"),

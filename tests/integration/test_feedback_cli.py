@@ -58,6 +58,12 @@ def test_feedback_artifact(runs):
     assert np.max(np.abs(d["feedback_effort"])) == pytest.approx(runs["fb"][1]["feedback"]["max_correction [m]"])
     assert [u["stage"] for u in json.loads(art.attrs["upstream"])] == ["plan", "synth"]
     assert d["controller_states"].shape[1] == 141 and int(art.attrs["feedback"]) == 1
+    # tendon lengths are the lengths of the tendon vectors of the stored positions (Eq. 2.4)
+    from tenscli.model.kinematics import element_lengths
+
+    tendons = d["structure/tendons"] - 1
+    k = 12345
+    np.testing.assert_allclose(d["tendon_lengths"][k], element_lengths(d["positions"][k], tendons), rtol=1e-14)
     # the feedforward part of the closed-loop run is exactly the feedforward run's rest lengths
     ff = read_artifact(runs["ff"][0], "simulate").data
     np.testing.assert_allclose(d["feedforward_rest_lengths"], ff["rest_lengths"], rtol=0, atol=1e-15)

@@ -130,6 +130,13 @@ class Artifact:
     def structure_json(self) -> str:
         return self.attrs["structure"]
 
+    def structure(self):
+        """The :class:`tenscli.model.structure.Structure` the artifact was built from (its validated JSON)."""
+        from tenscli.model.spec import StructureSpec
+        from tenscli.model.structure import Structure
+
+        return Structure.from_spec(StructureSpec.model_validate_json(self.structure_json))
+
     def provenance_entry(self) -> dict[str, str]:
         """How a downstream artifact names this one."""
         return {"stage": self.stage, "path": self.path, "sha256": file_sha256(self.path)}

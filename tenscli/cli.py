@@ -217,8 +217,6 @@ def simulate(
     """
     from tenscli.artifacts import Provenance, read_artifact, write_artifact
     from tenscli.errors import ArtifactError
-    from tenscli.model.spec import StructureSpec
-    from tenscli.model.structure import Structure
     from tenscli.report import format_simulation
     from tenscli.simulate import (EQ_3_21, INTERPOLATE, LINEAR, SMOOTH, controller_schedule, disturbance_loads,
                                   feedforward_datasets, feedforward_summary, parse_nodal_values, run_feedforward)
@@ -230,7 +228,7 @@ def simulate(
     art = read_artifact(plan_artifact, "plan")
     if int(art.attrs.get("complete", 0)) != 1:
         raise ArtifactError(f"{plan_artifact}: a partial plan (failed at step {art.attrs.get('failed_step')}); re-plan first")
-    structure = Structure.from_spec(StructureSpec.model_validate_json(art.structure_json))
+    structure = art.structure()
     P = art.data["plan/p_ref"]
     upstream = (art.provenance_entry(),)
     schedule = None
@@ -273,13 +271,11 @@ def linearize(
     from tenscli.artifacts import Provenance, read_artifact, write_artifact
     from tenscli.errors import ArtifactError
     from tenscli.linearize import linear_datasets, linear_summary, linearize_points, operating_points
-    from tenscli.model.spec import StructureSpec
-    from tenscli.model.structure import Structure
     from tenscli.report import format_linear
 
     art = read_artifact(artifact)
     points = operating_points(art)
-    structure = Structure.from_spec(StructureSpec.model_validate_json(art.structure_json))
+    structure = art.structure()
     try:
         active = None if inputs is None else [int(v) - 1 for v in inputs.split(",") if v.strip()]
     except ValueError:
@@ -357,15 +353,13 @@ def synth(
     """
     from tenscli.artifacts import Provenance, read_artifact, write_artifact
     from tenscli.model.load import load_synth
-    from tenscli.model.spec import StructureSpec
-    from tenscli.model.structure import Structure
     from tenscli.report import format_synth
     from tenscli.synth.spec import SynthSpec
     from tenscli.synth.stage import linear_plants, run_synth, synth_datasets, synth_summary
 
     art = read_artifact(linear_artifact, "linearize")
     spec, digest = load_synth(synth_file) if synth_file is not None else (SynthSpec(), None)
-    structure = Structure.from_spec(StructureSpec.model_validate_json(art.structure_json))
+    structure = art.structure()
     show = _progress(quiet)
     result = run_synth(linear_plants(art, structure), spec, workers=workers,
                        progress=(lambda k, n: show("operating point", k, n)) if show else None)

@@ -62,10 +62,7 @@ class Source:
     @cached_property
     def structure(self) -> Structure:
         """The numeric structure rebuilt from the artifact's structure JSON (0-based arrays)."""
-        from tenscli.model.spec import StructureSpec
-        from tenscli.model.structure import Structure
-
-        return Structure.from_spec(StructureSpec.model_validate_json(self.artifact.structure_json))
+        return self.artifact.structure()
 
 
 @dataclass

@@ -77,30 +77,29 @@ def _per_mode(ax: Axes, values: np.ndarray) -> None:
                 **series_style(j), **marker)
 
 
-def frequencies_figure(*, frequencies: np.ndarray) -> Figure:
-    """Natural frequency of every mode per operating point, log y (Fig. 5.13). ``frequencies (K, n_modes)`` [Hz]."""
+def _modes_figure(values: np.ndarray, ylabel: str, title: str) -> Figure:
+    """One line per mode index across the operating points, log y."""
     fig = new_figure(10.0, 5.0)
     ax = fig.subplots()
-    _per_mode(ax, frequencies)
+    _per_mode(ax, values)
     ax.set_yscale("log")
-    ax.set_ylabel("natural frequency f [Hz]")
-    ax.set_title("resonance frequencies of the linear models along the shape change (Fig. 5.13)", fontsize=9)
-    _point_axis(ax, frequencies.shape[0])
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    _point_axis(ax, values.shape[0])
     legend_outside(ax, title="mode (ascending f)")
     return fig
+
+
+def frequencies_figure(*, frequencies: np.ndarray) -> Figure:
+    """Natural frequency of every mode per operating point, log y (Fig. 5.13). ``frequencies (K, n_modes)`` [Hz]."""
+    return _modes_figure(frequencies, "natural frequency f [Hz]",
+                         "resonance frequencies of the linear models along the shape change (Fig. 5.13)")
 
 
 def damping_figure(*, damping_ratios: np.ndarray) -> Figure:
     """Damping ratio of every mode per operating point in %, log y (Fig. 5.14). ``damping_ratios (K, n_modes)`` [1]."""
-    fig = new_figure(10.0, 5.0)
-    ax = fig.subplots()
-    _per_mode(ax, 100.0 * damping_ratios)
-    ax.set_yscale("log")
-    ax.set_ylabel("damping ratio zeta [%]")
-    ax.set_title("dimensionless damping of the linear models along the shape change (Fig. 5.14)", fontsize=9)
-    _point_axis(ax, damping_ratios.shape[0])
-    legend_outside(ax, title="mode (ascending f)")
-    return fig
+    return _modes_figure(100.0 * damping_ratios, "damping ratio zeta [%]",
+                         "dimensionless damping of the linear models along the shape change (Fig. 5.14)")
 
 
 def bode_figure(*, frequencies: np.ndarray, response: np.ndarray, input_names: list[str], output_names: list[str],

@@ -162,11 +162,17 @@ def feedback_figures(thesis, plan_result, synth_result, row) -> None:
     refs = {"p_ref": np.array([p.P for p in pts]), "tendon_forces": np.array([p.statics.tendon_forces for p in pts]),
             "rest_lengths": np.array([p.rest_lengths for p in pts])}
     ks = [d.controller for d in synth_result.points]
-    schedule = ControllerSchedule(np.array([k.A for k in ks]), np.array([k.B for k in ks]), np.array([k.C for k in ks]),
-                                  np.array([k.D for k in ks]), np.arange(thesis.n_tendons))
+    stack = lambda f: np.array([f(k) for k in ks])  # noqa: E731
+    observer = tuple(stack(lambda k, i=i: k.observer[i]) for i in range(3))
+    schedule = ControllerSchedule(stack(lambda k: k.A), stack(lambda k: k.B), stack(lambda k: k.C), stack(lambda k: k.D),
+                                  np.arange(thesis.n_tendons), observer)
     run_feedforward(thesis, **refs, t_end=0.01, controller=schedule)  # warm-up (compiled kernels)
-    t = timed(lambda: run_feedforward(thesis, **refs, controller=schedule), 1)
-    row("closed loop thesis2d 1.5 s (feedforward + H2 feedback)", 1, t, 1.5, f"RTF {1.5 / t:.2f}")
+    t = timed(lambda: run_feedforward(thesis, **refs, controller=schedule), 3)
+    row("closed loop thesis2d 1.5 s (feedforward + H2 feedback)", 3, t, 1.5, f"RTF {1.5 / t:.2f}")
+    dense = ControllerSchedule(schedule.A, schedule.B, schedule.C, schedule.D, schedule.tendons)
+    t_dense = timed(lambda: run_feedforward(thesis, **refs, t_end=0.3, controller=dense), 1) / 0.3 * 1.5
+    row("  the same, dense 141-state controller (baseline; 0.3 s run scaled to 1.5 s)", 1, t_dense, None,
+        f"observer split {t_dense / t:.1f} x faster")
 
 
 def dynamics_figures(thesis, plan_result, row) -> None:

@@ -30,6 +30,9 @@ from tenscli.errors import ArtifactError
 
 SCHEMA_VERSION = 1
 FORMAT = "tenscli"
+#: Numeric datasets of at least this many elements are stored gzip-compressed (level 4, byte shuffle):
+#: the per-point controller matrices are mostly zeros. Deterministic, like the rest of the file.
+COMPRESS_ABOVE = 100_000
 
 
 @dataclass(frozen=True)
@@ -107,7 +110,9 @@ def write_artifact(
             data = np.asarray(ds.data)
             if data.dtype.kind == "U":
                 data = data.astype(h5py.string_dtype())
-            dset = f.create_dataset(name, data=data, track_times=False)
+            large = data.dtype.kind in "fiub" and data.size >= COMPRESS_ABOVE
+            dset = f.create_dataset(name, data=data, track_times=False,
+                                    **({"compression": "gzip", "compression_opts": 4, "shuffle": True} if large else {}))
             dset.attrs["unit"] = ds.unit
             dset.attrs["description"] = ds.description
             for key, value in ds.attrs.items():

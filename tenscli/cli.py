@@ -206,20 +206,25 @@ def simulate(
                                          "interpolate: interpolate L_t0,ref directly."),
     perturb: list[str] = typer.Option([], "--perturb", help="Initial displacement NODEDIR=METRES, e.g. 5y=1e-4 (repeatable); projected onto the bar lengths."),
     disturbance: list[str] = typer.Option([], "--disturbance", help="Force pulse NODEDIR=NEWTON@T0:T1, e.g. 11y=-20@0.5:0.51 (repeatable; 0.1 ms ramps)."),
+    noise: Optional[str] = typer.Option(None, "--noise", help="Measurement noise on p_cont, RMS[@BANDWIDTH]: metres RMS, white up to BANDWIDTH Hz (default 1000); needs --controller."),
+    friction: Optional[str] = typer.Option(None, "--friction", help="Actuator friction on the rest lengths, RMS[@CORNER]: metres RMS, low-pass below CORNER Hz (default 10)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of --noise and --friction (same seed, same run)."),
     sample_rate: float = typer.Option(10_000.0, "--sample-rate", min=1.0, help="Output samples per second [Hz]."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No warnings on stderr."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress or warnings on stderr."),
 ) -> None:
     """Nonlinear simulation of a planned shape change: feedforward (Section 5.2.2), with --controller feedback (5.3.3).
 
     Example: tenscli simulate build/plan.h5 -o build/sim.h5 --t-traj 1 --t-end 1.5
     Example: tenscli simulate build/plan.h5 --controller build/ctrl.h5 --timing smooth -o build/sim_fb.h5
+    Example: tenscli simulate build/plan.h5 --controller build/ctrl.h5 --noise 1e-6 --friction 1e-6@5 --seed 7 -o sim.h5
     """
     from tenscli.artifacts import Provenance, read_artifact, write_artifact
     from tenscli.errors import ArtifactError
     from tenscli.report import format_simulation
-    from tenscli.simulate import (EQ_3_21, INTERPOLATE, LINEAR, SMOOTH, controller_schedule, disturbance_loads,
-                                  feedforward_datasets, feedforward_summary, parse_nodal_values, run_feedforward)
+    from tenscli.simulate import (EQ_3_21, INTERPOLATE, LINEAR, SMOOTH, actuator_friction, controller_schedule,
+                                  disturbance_loads, feedforward_datasets, feedforward_summary, measurement_noise,
+                                  parse_nodal_values, parse_signal_option, run_feedforward)
 
     if feedforward not in (EQ_3_21, INTERPOLATE):
         raise ArtifactError(f"--feedforward: expected '{EQ_3_21}' or '{INTERPOLATE}', got '{feedforward}'")
@@ -238,16 +243,24 @@ def simulate(
         upstream += (ctrl.provenance_entry(),)
     perturbation = parse_nodal_values(structure, perturb, "--perturb") if perturb else None
     loads = disturbance_loads(structure, disturbance, t_end) if disturbance else None
+    if noise is not None and schedule is None:
+        raise ArtifactError("--noise: measurement noise enters through the controller; give --controller too")
+    noise_table = None if noise is None else measurement_noise(structure.controlled.size, *parse_signal_option(noise, "--noise", 1000.0), t_end, seed)
+    friction_table = None if friction is None else actuator_friction(structure.n_tendons, *parse_signal_option(friction, "--friction", 10.0), t_end, seed)
+    show = _progress(quiet)
+    progress = None if show is None else lambda t: show("simulated time [ms]", round(t * 1e3), round(t_end * 1e3))
     run = run_feedforward(structure, p_ref=P, tendon_forces=art.data["plan/tendon_forces"],
                           rest_lengths=art.data["plan/rest_lengths"], t_traj=t_traj, t_end=t_end, mode=feedforward,
-                          sample_rate=sample_rate, controller=schedule, timing=timing, perturbation=perturbation, loads=loads)
+                          sample_rate=sample_rate, controller=schedule, timing=timing, perturbation=perturbation, loads=loads,
+                          noise=noise_table, friction=friction_table, progress=progress)
     summary = feedforward_summary(run)
     typer.echo(json.dumps(summary, indent=2) if as_json else format_simulation(summary))
     if output is not None:
         provenance = Provenance(art.attrs["input_path"], art.attrs["input_sha256"], art.structure_json, upstream)
         attrs = {"feedforward": feedforward, "t_traj_s": t_traj, "t_end_s": t_end, "sample_rate_hz": sample_rate,
                  "timing": timing, "feedback": int(controller is not None),
-                 "perturb": json.dumps(perturb), "disturbance": json.dumps(disturbance)}
+                 "perturb": json.dumps(perturb), "disturbance": json.dumps(disturbance),
+                 "noise": noise or "", "friction": friction or "", "seed": seed}
         write_artifact(output, stage="simulate", provenance=provenance, datasets=feedforward_datasets(run), attrs=attrs)
 
 

@@ -23,7 +23,7 @@ import numba
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _coefficients
 
-from tenscli.dynamics_kernels import HOT, closed_loop_rhs, controller_segment, switching_at, workspace
+from tenscli.dynamics_kernels import HOT, closed_loop_rhs, controller_segment, problem_workspace, switching_at
 
 # scipy's DOP853 step-size controller (scipy/integrate/_ivp/rk.py)
 SAFETY = 0.9
@@ -268,7 +268,7 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
     prob : :class:`tenscli.dynamics_kernels.Problem`
     tab : :class:`Tableau`
     z0 : (n_z,)
-        Initial integrator state, ``x0 - x_ref``.
+        Initial integrator state, ``x0 - x_ref``; on return the state at the last stop reached.
     stops : (n_stops,)
         The breaks inside the span and the end time, increasing [s].
     t_samples : (n_s,)
@@ -282,8 +282,12 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
     tr_time, tr_tendon, tr_taut : (max_transitions + n_t + 1,)
         Outputs: the transitions in time order.
     counts : (5,) int64
-        Outputs: samples filled, right-hand-side evaluations, segments, transitions,
-        and the tendon of a failed root search.
+        In and out: samples filled, right-hand-side evaluations, segments, transitions,
+        and the tendon of a failed root search. All zero for a new run; a call that
+        continues a run at its last stop (``t_start``, ``z0`` from the previous call)
+        passes the previous call's counts and computes exactly what one call over all
+        the stops would (each stop is a restart anyway): :func:`tenscli.dynamics.simulate`
+        calls this per stop to report progress.
 
     Returns
     -------
@@ -325,12 +329,12 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
     g_prev = np.empty(n_t)
     g_next = np.empty(n_t)
     ties = np.empty(n_t, dtype=np.int64)
-    ws = workspace(m, n, prob.controller.outputs.shape[1])
+    ws = problem_workspace(prob, n)
     n_samples = t_samples.size
-    filled = 1
-    nfev = 0
-    segments = 0
-    n_tr = 0
+    filled = max(counts[0], 1)
+    nfev = counts[1]
+    segments = counts[2]
+    n_tr = counts[3]
     t = t_start
     for stop in stops:
         t_max = np.nextafter(stop, -np.inf)  # inside [t, stop) the tables' left pieces apply (breaks are kinks)
@@ -466,4 +470,6 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
                     counts[0], counts[1], counts[2], counts[3] = filled, nfev, segments, n_tr
                     return TOO_MANY_TRANSITIONS, t
     counts[0], counts[1], counts[2], counts[3] = filled, nfev, segments, n_tr
+    for k in range(n):
+        z0[k] = z[k]
     return OK, t

@@ -101,29 +101,59 @@ class RestLengthTable(NamedTuple):
     EA: np.ndarray
 
 
+class SparseRows(NamedTuple):
+    """One sparse matrix per controller segment, in compressed rows.
+
+    Row r of segment s holds ``data[k]`` in column ``indices[k]`` for k in
+    ``indptr[s, r]:indptr[s, r + 1]`` (``indptr (S, n_rows + 1)`` offsets into the shared
+    ``indices``, ``data (nnz,)``). The indices are unsigned: numba then indexes without
+    the wrap-around test for negative indices, which halves the time of the product.
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+
+
 class ControllerTable(NamedTuple):
     """An LTI controller in the loop, per segment (see :class:`tenscli.dynamics.LinearController`).
 
-    ``switch_times (S,)`` [s]: segment s applies from ``switch_times[s]`` (segment 0 also
-    before it); ``ABCD (S, n_c + n_u, n_c + n_y)`` the packed state-space matrices
-    ``[[A_c, B_c], [C_c, D_c]]`` of each segment; ``P (n_t, n_u)`` maps the controller
-    output to rest-length changes [m]; ``outputs (2, n_y)`` the measured coordinates y:
-    their flat indices into p, and their positions in q (-1 where fixed);
-    ``reference`` r(t) (n_y columns) [m]. Zero sizes: no controller.
+    The controller ``x_c' = A_c x_c + B_c e``, ``u = C_c x_c + D_c e`` is stored in its
+    observer split ``A_c = A_o + B_o C_c + B_c C_o`` and evaluated as
+    ``x_c' = A_o x_c + B_o v + B_c (C_o x_c + e)``, ``v = C_c x_c``, ``u = v + D_c e``:
+    ``M = [A_o, B_o]`` (n_c rows over the columns ``[x_c, v]``) and ``C_o`` (n_y rows)
+    are :class:`SparseRows`; ``Bt (S, n_y, n_c)`` is ``B_c`` transposed, ``C (S, n_u, n_c)``,
+    ``D (S, n_u, n_y)``; ``CA``, ``CB`` are ``C_c A_c``, ``C_c B_c``, for the rate
+    ``u' = C_c A_c x_c + C_c B_c e + D_c e'`` without x_c'. ``switch_times (S,)`` [s]:
+    segment s applies from ``switch_times[s]`` (segment 0 also before it); ``P`` (one
+    segment of :class:`SparseRows`, n_t rows over u) maps the controller output to
+    rest-length changes [m]; ``n_u`` the number of outputs;
+    ``outputs (2, n_y)`` the measured coordinates y: their flat indices into p, and their
+    positions in q (-1 where fixed); ``reference`` r(t) and ``noise`` n(t) (n_y columns,
+    or none) [m]: the controller reads ``e = y + n(t) - r(t)``. Zero sizes: no controller.
     """
 
     switch_times: np.ndarray
-    ABCD: np.ndarray
-    P: np.ndarray
+    M: SparseRows
+    C_o: SparseRows
+    Bt: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    CA: np.ndarray
+    CB: np.ndarray
+    P: SparseRows
+    n_u: int
     outputs: np.ndarray
     reference: PiecewiseLinear
+    noise: PiecewiseLinear
 
 
 class Problem(NamedTuple):
     """Everything the compiled right-hand side reads: the model, its input tables and the state offset.
 
     ``x_ref (2 n_q + n_c,)``: the integrator works on ``z = x - x_ref`` (see
-    :func:`tenscli.dynamics.simulate`).
+    :func:`tenscli.dynamics.simulate`). ``disturbance`` d(t) (n_t columns, or none) [m]
+    is added to the commanded rest lengths: actuator friction (Section 4.2.2).
     """
 
     model: ModelArrays
@@ -131,14 +161,17 @@ class Problem(NamedTuple):
     loads: PiecewiseLinear
     controller: ControllerTable
     x_ref: np.ndarray
+    disturbance: PiecewiseLinear
 
 
 class Workspace(NamedTuple):
     """Scratch arrays of one evaluation, allocated once per integration or batch (:func:`workspace`).
 
     ``x (n_z,)`` the state; ``nodal (6, n_p)``: p, p', f, p'', w, w'; ``vectors (2, n_e, dim)``:
-    t, t'; ``lengths (2, n_e)``: L, L'; ``tendons (3, n_t)``: L_t0, L_t0', F_t;
-    ``multipliers (n_b,)``; ``controller (4, n_y)``: r, r', e = y - r, e'; ``xc_dot (n_c,)``.
+    t, t'; ``lengths (2, n_e)``: L, L'; ``tendons (5, n_t)``: L_t0, L_t0', F_t, d, d';
+    ``multipliers (n_b,)``; ``controller (7, n_y)``: r, r', e = y + n - r, e', C_o x_c + e,
+    n, n'; ``feedback (2, n_u)``: u, u'; ``xv (n_c + n_u,)``: x_c and v = C_c x_c;
+    ``xc_dot (n_c,)``.
     """
 
     x: np.ndarray
@@ -149,6 +182,8 @@ class Workspace(NamedTuple):
     tendons: np.ndarray
     multipliers: np.ndarray
     controller: np.ndarray
+    feedback: np.ndarray
+    xv: np.ndarray
 
 
 def kernel_array(a, dtype=float) -> np.ndarray:
@@ -186,12 +221,32 @@ def constant_rest_length_table(values: np.ndarray) -> RestLengthTable:
     return rest_length_table(MODE_INTERPOLATE, np.zeros(1), values, np.ones(values.shape[1]))
 
 
+def no_table(columns: int = 0) -> PiecewiseLinear:
+    """A table of ``columns`` zero signals (zero columns: the signal is absent)."""
+    return PiecewiseLinear(np.zeros(1), np.zeros((1, columns)), np.zeros((0, columns)))
+
+
+def sparse_rows(matrices: np.ndarray) -> SparseRows:
+    """The :class:`SparseRows` of ``matrices (S, n_rows, n_cols)`` (their nonzero entries)."""
+    S, n_rows = matrices.shape[:2]
+    indptr = np.zeros((S, n_rows + 1), dtype=np.int64)
+    indices, data, offset = [], [], 0
+    for s in range(S):
+        rows, cols = np.nonzero(matrices[s])
+        indptr[s, 1:] = offset + np.cumsum(np.bincount(rows, minlength=n_rows))
+        indptr[s, 0] = offset
+        indices.append(cols)
+        data.append(matrices[s][rows, cols])
+        offset += rows.size
+    cat = lambda parts, dtype: kernel_array(np.concatenate(parts) if parts else np.zeros(0), dtype)  # noqa: E731
+    return SparseRows(kernel_array(indptr, np.uint64), cat(indices, np.uint64), cat(data, float))
+
+
 def no_controller(n_t: int) -> ControllerTable:
     """The empty controller (zero-size matrices): the rest lengths are the schedule's."""
-    return ControllerTable(
-        np.zeros(1), np.zeros((1, 0, 0)), np.zeros((n_t, 0)), np.zeros((2, 0), dtype=np.int64),
-        PiecewiseLinear(np.zeros(1), np.zeros((1, 0)), np.zeros((0, 0))),
-    )
+    empty, none = sparse_rows(np.zeros((1, 0, 0))), np.zeros((1, 0, 0))
+    return ControllerTable(np.zeros(1), empty, empty, none, none, none, none, none, sparse_rows(np.zeros((1, n_t, 0))),
+                           0, np.zeros((2, 0), dtype=np.int64), no_table(), no_table())
 
 
 # -- time tables -------------------------------------------------------------------------------
@@ -322,21 +377,28 @@ def controller_segment(switch_times, t):
 
 
 @numba.njit(cache=True)
-def workspace(m, n_z, n_y):
-    """A :class:`Workspace` for the model ``m``, ``n_z`` integrated states and ``n_y`` controller inputs."""
+def workspace(m, n_z, n_y, n_u):
+    """A :class:`Workspace` for the model ``m``, ``n_z`` integrated states, ``n_y`` controller inputs and ``n_u`` outputs."""
     n_p = m.nodal.shape[1]
     n_e = m.elements.shape[0]
+    n_c = n_z - 2 * m.free_index.size
     return Workspace(
-        np.zeros(n_z), np.zeros(n_z - 2 * m.free_index.size), np.zeros((6, n_p)), np.zeros((2, n_e, m.dim)),
-        np.zeros((2, n_e)), np.zeros((3, m.n_t)), np.zeros(m.bars.shape[0]), np.zeros((4, n_y)),
+        np.zeros(n_z), np.zeros(n_c), np.zeros((6, n_p)), np.zeros((2, n_e, m.dim)), np.zeros((2, n_e)),
+        np.zeros((5, m.n_t)), np.zeros(m.bars.shape[0]), np.zeros((7, n_y)), np.zeros((2, n_u)), np.zeros(n_c + n_u),
     )
+
+
+@numba.njit(cache=True)
+def problem_workspace(prob, n_z):
+    """A :class:`Workspace` for the :class:`Problem` ``prob`` with ``n_z`` integrated states."""
+    return workspace(prob.model, n_z, prob.controller.outputs.shape[1], prob.controller.n_u)
 
 
 @numba.njit(cache=True)
 def model_workspace(m):
     """A :class:`Workspace` for the model alone (states [q, q'], no controller)."""
     n_q = m.free_index.size
-    return workspace(m, 2 * n_q, 0 * n_q)  # sizes computed, not literal: one compiled version of workspace
+    return workspace(m, 2 * n_q, 0 * n_q, 0 * n_q)  # sizes computed, not literal: one compiled version of workspace
 
 
 @numba.njit(**HOT)
@@ -604,31 +666,60 @@ def accelerations(m, q, qd, L0, L0_dot, branch, loads):
 
 
 @numba.njit(**HOT)
-def commanded_rest_lengths_into(prob, seg, t, z, ws):
-    """The state ``x = z + x_ref`` into ``ws.x``, the commanded rest lengths and rates into ``ws.tendons[0:2]``, x_c' into ``ws.xc_dot``.
+def commanded_rest_lengths_into(prob, seg, t, z, ws, state_rates):
+    """The state ``x = z + x_ref`` into ``ws.x``, the commanded rest lengths and rates into ``ws.tendons[0:2]``.
 
-    ``L_t0 = L_t0,ff(t) + P u`` with ``u = C_c x_c + D_c (y - r(t))`` and
-    ``x_c' = A_c x_c + B_c (y - r(t))``; y the coordinates ``controller.outputs`` of p;
-    the rate ``L_t0' = L_t0,ff' + P (C_c x_c' + D_c (y' - r'))``. ``seg`` is the
-    controller segment. Without a controller (zero sizes) this is the schedule.
+    ``L_t0 = L_t0,ff(t) + d(t) + P u`` with ``u = C_c x_c + D_c e`` and
+    ``x_c' = A_c x_c + B_c e``, ``e = y + n(t) - r(t)``; y the coordinates
+    ``controller.outputs`` of p, d(t) the rest-length disturbance of the problem; the
+    rate ``L_t0' = L_t0,ff' + d' + P u'``. ``seg`` is the controller segment. With
+    ``state_rates`` x_c' goes into ``ws.xc_dot`` (the right-hand side needs it; the
+    switching functions only u and u'). Without a controller (zero sizes) or
+    disturbance (zero columns) those terms vanish.
     """
     x, x_ref = ws.x, prob.x_ref
     for k in range(z.size):
         x[k] = z[k] + x_ref[k]
-    rest_lengths_into(prob.schedule, t, ws.tendons)
-    if prob.controller.ABCD.shape[1] > 0:
-        _controller_into(prob.model, prob.controller, seg, t, ws)
+    tendons = ws.tendons
+    rest_lengths_into(prob.schedule, t, tendons)
+    d = prob.disturbance
+    if d.values.shape[1] > 0:
+        piecewise_linear_into(d.times, d.values, d.slopes, t, tendons, 3)
+        for i in range(tendons.shape[1]):
+            tendons[0, i] += tendons[3, i]
+            tendons[1, i] += tendons[4, i]
+    if prob.controller.outputs.shape[1] > 0:
+        _controller_into(prob.model, prob.controller, seg, t, ws, state_rates)
+
+
+@numba.njit(cache=True, _nrt=False, fastmath={"reassoc", "contract"})
+def _dot(a, b):
+    """``sum a_j b_j`` of two equal-length vectors, vectorised (reassociated: the same from run to run,
+    not bit-equal to a left-to-right sum)."""
+    acc = 0.0
+    for j in range(a.size):
+        acc += a[j] * b[j]
+    return acc
 
 
 @numba.njit(**HOT)
-def _controller_into(m, controller, seg, t, ws):
-    """The controller terms of :func:`commanded_rest_lengths_into`: ``ws.xc_dot`` and ``P u``, ``P u'`` added to ``ws.tendons[0:2]``."""
-    x, xc_dot, tendons, c = ws.x, ws.xc_dot, ws.tendons, ws.controller  # c: r, r', e, e'
+def _controller_into(m, controller, seg, t, ws, state_rates):
+    """The controller terms of :func:`commanded_rest_lengths_into`: ``P u``, ``P u'`` added to ``ws.tendons[0:2]``.
+
+    In the observer split of :class:`ControllerTable`, O(nnz + n_c (n_u + n_y)) per call
+    instead of n_c^2 (thesis2d, 141 states: 1.5 against 9.3 us).
+    """
+    x, xc_dot, tendons, c, fb, xv = ws.x, ws.xc_dot, ws.tendons, ws.controller, ws.feedback, ws.xv
     n_q = m.free_index.size
-    outputs, P = controller.outputs, controller.P
-    n_y, n_c, n_u = outputs.shape[1], xc_dot.size, P.shape[1]
-    ref = controller.reference
-    piecewise_linear_into(ref.times, ref.values, ref.slopes, t, c, 0)
+    outputs = controller.outputs
+    n_y, n_c, n_u = outputs.shape[1], xc_dot.size, controller.n_u
+    ref, noise = controller.reference, controller.noise
+    piecewise_linear_into(ref.times, ref.values, ref.slopes, t, c, 0)  # c: r, r', e, e', w, n, n'
+    if noise.values.shape[1] > 0:
+        piecewise_linear_into(noise.times, noise.values, noise.slopes, t, c, 5)
+        for j in range(n_y):
+            c[0, j] -= c[5, j]
+            c[1, j] -= c[6, j]
     fixed = m.nodal
     for j in range(n_y):  # y: a free coordinate (its q index in outputs[1]) or a fixed one
         k = outputs[1, j]
@@ -638,26 +729,46 @@ def _controller_into(m, controller, seg, t, ws):
         else:
             c[2, j] = fixed[0, outputs[0, j]] - c[0, j]
             c[3, j] = -c[1, j]
-    ABCD = controller.ABCD
-    for i in range(n_c):
-        acc = 0.0
-        for j in range(n_c):
-            acc += ABCD[seg, i, j] * x[2 * n_q + j]
+    for j in range(n_c):
+        xv[j] = x[2 * n_q + j]
+    xc = xv[:n_c]
+    C, D = controller.C[seg], controller.D[seg]
+    for a in range(n_u):  # v = C_c x_c; u = v + D_c e
+        v = _dot(C[a], xc)
+        xv[n_c + a] = v
+        fb[0, a] = v + _dot(D[a], c[2])
+    if state_rates:
+        Co = controller.C_o
+        ptr, idx, dat = Co.indptr[seg], Co.indices, Co.data
+        for r in range(n_y):  # w = C_o x_c + e
+            acc = c[2, r]
+            for k in range(ptr[r], ptr[r + 1]):
+                acc += dat[k] * xv[idx[k]]
+            c[4, r] = acc
+        M = controller.M
+        ptr, idx, dat = M.indptr[seg], M.indices, M.data
+        for i in range(n_c):  # x_c' = [A_o, B_o] [x_c, v] + B_c w
+            acc = 0.0
+            for k in range(ptr[i], ptr[i + 1]):
+                acc += dat[k] * xv[idx[k]]
+            xc_dot[i] = acc
+        Bt = controller.Bt[seg]
         for j in range(n_y):
-            acc += ABCD[seg, i, n_c + j] * c[2, j]
-        xc_dot[i] = acc
-    for a in range(n_u):
-        u = 0.0
-        u_dot = 0.0
-        for j in range(n_c):
-            u += ABCD[seg, n_c + a, j] * x[2 * n_q + j]
-            u_dot += ABCD[seg, n_c + a, j] * xc_dot[j]
-        for j in range(n_y):
-            u += ABCD[seg, n_c + a, n_c + j] * c[2, j]
-            u_dot += ABCD[seg, n_c + a, n_c + j] * c[3, j]
-        for i in range(P.shape[0]):
-            tendons[0, i] += P[i, a] * u
-            tendons[1, i] += P[i, a] * u_dot
+            w = c[4, j]
+            for i in range(n_c):
+                xc_dot[i] += Bt[j, i] * w
+        for a in range(n_u):  # u' = C_c x_c' + D_c e'
+            fb[1, a] = _dot(C[a], xc_dot) + _dot(D[a], c[3])
+    else:
+        CA, CB = controller.CA[seg], controller.CB[seg]
+        for a in range(n_u):  # u' = C_c A_c x_c + C_c B_c e + D_c e'
+            fb[1, a] = _dot(CA[a], xc) + _dot(CB[a], c[2]) + _dot(D[a], c[3])
+    P = controller.P
+    ptr, idx, dat = P.indptr[0], P.indices, P.data
+    for i in range(tendons.shape[1]):  # L_t0 += P u, L_t0' += P u'
+        for k in range(ptr[i], ptr[i + 1]):
+            tendons[0, i] += dat[k] * fb[0, idx[k]]
+            tendons[1, i] += dat[k] * fb[1, idx[k]]
 
 
 @numba.njit(cache=True)
@@ -671,7 +782,7 @@ def commanded_rest_lengths_batch(prob, ts, X):
     n_t = m.n_t
     n_z = X.shape[1]
     n_c = n_z - 2 * m.free_index.size
-    ws = workspace(m, n_z, prob.controller.outputs.shape[1])
+    ws = problem_workspace(prob, n_z)
     L0 = np.empty((ts.size, n_t))
     L0_dot = np.empty((ts.size, n_t))
     xc_dot = np.empty((ts.size, n_c))
@@ -680,7 +791,7 @@ def commanded_rest_lengths_batch(prob, ts, X):
         seg = controller_segment(prob.controller.switch_times, ts[s])
         for k in range(n_z):
             z[k] = X[s, k] - prob.x_ref[k]
-        commanded_rest_lengths_into(prob, seg, ts[s], z, ws)
+        commanded_rest_lengths_into(prob, seg, ts[s], z, ws, True)
         for i in range(n_t):
             L0[s, i] = ws.tendons[0, i]
             L0_dot[s, i] = ws.tendons[1, i]
@@ -697,7 +808,7 @@ def closed_loop_rhs(prob, seg, t, z, branch, out, ws):
     """
     m = prob.model
     n_q = m.free_index.size
-    commanded_rest_lengths_into(prob, seg, t, z, ws)
+    commanded_rest_lengths_into(prob, seg, t, z, ws, True)
     x = ws.x
     for k in range(n_q):
         out[k] = x[n_q + k]
@@ -716,7 +827,7 @@ def closed_loop_rhs(prob, seg, t, z, branch, out, ws):
 def switching_at(prob, seg, t, z, sign, margin, out, ws):
     """``g_i = sign_i s_i + margin_i`` (n_t,) at time t and integrator state z (see :class:`tenscli.dynamics._Switches`)."""
     m = prob.model
-    commanded_rest_lengths_into(prob, seg, t, z, ws)
+    commanded_rest_lengths_into(prob, seg, t, z, ws, False)
     element_kinematics_into(m, ws.x, ws)
     lengths, tendons, props = ws.lengths, ws.tendons, m.tendons
     for i in range(m.n_t):

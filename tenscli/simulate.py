@@ -14,8 +14,9 @@ restarted at every operating point (the schedule's slope changes there).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
+from typing import Callable
 
 import numpy as np
 
@@ -128,13 +129,18 @@ class FeedforwardRun:
     controlled: np.ndarray  # flat indices
     feedforward_rest_lengths: np.ndarray | None = None  # (n_s, n_t) [m], with a controller in the loop
     timing: str = LINEAR
+    noise: np.ndarray | None = None  # (n_s, n_cont) [m], measurement noise at the samples
+    friction: np.ndarray | None = None  # (n_s, n_t) [m], rest-length disturbance at the samples
 
     @property
     def feedback_effort(self) -> np.ndarray | None:
-        """The controller's rest-length corrections u_fb (n_s, n_t) [m] (Fig. 5.22), or None without one."""
+        """The controller's rest-length corrections u_fb (n_s, n_t) [m] (Fig. 5.22), or None without one.
+
+        The rest lengths are ``L_t0,ff + d + u_fb`` (d the friction disturbance, if any)."""
         if self.feedforward_rest_lengths is None:
             return None
-        return self.simulation.rest_lengths - self.feedforward_rest_lengths
+        u = self.simulation.rest_lengths - self.feedforward_rest_lengths
+        return u if self.friction is None else u - self.friction
 
 
 @single_threaded
@@ -155,6 +161,9 @@ def run_feedforward(
     controller: "LinearController | ControllerSchedule | None" = None,
     timing: str = LINEAR,
     perturbation: np.ndarray | None = None,
+    noise: PiecewiseLinear | None = None,
+    friction: PiecewiseLinear | None = None,
+    progress: "Callable[[float], None] | None" = None,
 ) -> FeedforwardRun:
     """Simulate the feedforward shape change of Section 5.2.2 from rest at the first operating point.
 
@@ -167,18 +176,17 @@ def run_feedforward(
     ``linear``, the thesis's constant pace with its abrupt stop at T_traj, or ``smooth``,
     a minimum-jerk time law that starts and stops at rest, Section 5.3.3's
     recommendation). ``perturbation`` (n_nodes, dim) [m] displaces the initial shape
-    (projected onto the bar-length constraints), at rest.
+    (projected onto the bar-length constraints), at rest. ``noise`` n(t) on the measured
+    p_cont (needs a controller) and ``friction`` d(t) on the rest lengths are tables as
+    :func:`measurement_noise` and :func:`actuator_friction` make them. ``progress``
+    receives the simulated time reached (see :func:`tenscli.dynamics.simulate`).
     """
     if mode not in (EQ_3_21, INTERPOLATE):
         raise ValueError(f"unknown feedforward mode {mode!r}")
     K = p_ref.shape[0]
     times = operating_point_times(K, t_traj, timing)
     schedule = ReferenceSchedule(structure, times, np.asarray(p_ref), np.asarray(tendon_forces), np.asarray(rest_lengths), mode)
-    start = structure if np.array_equal(p_ref[0], structure.nodes) else None
-    if start is None:
-        from dataclasses import replace
-
-        start = replace(structure, nodes=np.asarray(p_ref[0]))
+    start = structure if np.array_equal(p_ref[0], structure.nodes) else replace(structure, nodes=np.asarray(p_ref[0]))
     model = DynamicModel(start)
     x0 = equilibrium_state(model).x0
     if perturbation is not None:
@@ -186,20 +194,27 @@ def run_feedforward(
         x0 = np.concatenate([q, qd])
     if isinstance(controller, ControllerSchedule):
         controller = controller.linear_controller(schedule)
+    if noise is not None:
+        if controller is None:
+            raise ValueError("measurement noise needs a controller in the loop (it enters through the measurement)")
+        controller = replace(controller, noise=noise)
     kwargs = {} if rtol is None else {"rtol": rtol}
     if atol is not None:
         kwargs["atol"] = atol
     sim = simulate(model, t_end=t_end, rest_lengths=schedule, x0=x0, sample_rate=sample_rate,
-                   breaks=list(times[1:]), method=method, loads=loads, controller=controller, **kwargs)
+                   breaks=list(times[1:]), method=method, loads=loads, controller=controller, disturbance=friction,
+                   progress=progress, **kwargs)
     refs = schedule.references(sim.time)[0]
     controlled = structure.controlled
     error = (sim.positions - refs).reshape(len(sim.time), -1)[:, controlled]
     feedforward = None
+    ts = kernel_array(np.asarray(sim.time, dtype=float))
     if controller is not None:
         from tenscli.dynamics_kernels import rest_lengths_batch
 
-        feedforward = rest_lengths_batch(schedule.rest_length_table(), kernel_array(np.asarray(sim.time, dtype=float)))[0]
-    return FeedforwardRun(sim, schedule, t_traj, refs, error, controlled, feedforward, timing)
+        feedforward = rest_lengths_batch(schedule.rest_length_table(), ts)[0]
+    at = lambda table: None if table is None else piecewise_linear_batch(table.times, table.values, table.slopes, ts)[0]  # noqa: E731
+    return FeedforwardRun(sim, schedule, t_traj, refs, error, controlled, feedforward, timing, at(noise), at(friction))
 
 
 def slack_events(run: FeedforwardRun) -> list[dict]:
@@ -242,7 +257,18 @@ def feedforward_summary(run: FeedforwardRun) -> dict:
         "energy [J]": {"initial": float(sim.energy.total[0]), "final": float(sim.energy.total[-1]),
                        "final_kinetic": float(sim.energy.kinetic[-1])},
         "integrator": {"method": sim.method, "rtol": sim.rtol, "rhs_evaluations": sim.nfev, "segments": sim.segments},
-    } | _feedback_summary(run) | _distance_summary(run)
+    } | _feedback_summary(run) | _signals_summary(run) | _distance_summary(run)
+
+
+def _signals_summary(run: FeedforwardRun) -> dict:
+    """RMS of the measurement noise and friction at the samples (present keys only where given)."""
+    rms = lambda a: float(np.sqrt(np.mean(a**2)))  # noqa: E731
+    out = {}
+    if run.noise is not None:
+        out["measurement_noise_rms [m]"] = rms(run.noise)
+    if run.friction is not None:
+        out["friction_rms [m]"] = rms(run.friction)
+    return out
 
 
 def residual_decay_rate(run: FeedforwardRun, window: float = 0.01) -> float | None:
@@ -317,6 +343,10 @@ def _optional_datasets(run: FeedforwardRun) -> dict:
         out["feedback_effort"] = Dataset(run.feedback_effort, "m", "rest-length corrections u_fb of the controller (Fig. 5.22)")
         out["feedforward_rest_lengths"] = Dataset(run.feedforward_rest_lengths, "m", "the feedforward part L_t0,ff(t)")
         out["controller_states"] = Dataset(run.simulation.controller_states, "1", "controller states x_c (scaled)")
+    if run.noise is not None:
+        out["measurement_noise"] = Dataset(run.noise, "m", "measurement noise n(t) on p_cont (the controller reads p_cont + n - p_ref)")
+    if run.friction is not None:
+        out["friction"] = Dataset(run.friction, "m", "actuator friction d(t): rest-length disturbance (rest_lengths include it)")
     d = min_element_distance(run)
     if d is not None:
         out["collision/time"] = Dataset(d.time, "s", "times of the distance check (every 10th sample)")
@@ -378,7 +408,9 @@ class ControllerSchedule:
     (estimates of the minimal coordinates and filter states, one scaling), so the
     controller state is carried unchanged when the run passes from one operating
     point's controller to the next; switching happens half way between operating
-    points (the controller of the nearest point acts).
+    points (the controller of the nearest point acts). ``observer`` (optional): the
+    plant model each controller runs, ``A = A_o + B_o C - B C_o`` (synth's
+    ``controller/observer_*``), through which the loop evaluates the controllers fast.
     """
 
     A: np.ndarray
@@ -386,6 +418,7 @@ class ControllerSchedule:
     C: np.ndarray
     D: np.ndarray
     tendons: np.ndarray
+    observer: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def linear_controller(self, schedule: ReferenceSchedule) -> LinearController:
         """The :class:`tenscli.dynamics.LinearController` for a run over ``schedule``'s operating points.
@@ -405,7 +438,8 @@ class ControllerSchedule:
         atol = np.minimum(CONTROLLER_OUTPUT_ATOL / np.maximum(gain, 1e-300), 1.0)
         switch = np.concatenate([[0.0], 0.5 * (times[1:] + times[:-1])])
         return LinearController(outputs=s.controlled, reference=schedule.reference_table(s.controlled),
-                                A=self.A, B=-self.B, C=self.C, D=-self.D, P=P, switch_times=switch, state_atol=atol)
+                                A=self.A, B=-self.B, C=self.C, D=-self.D, P=P, switch_times=switch, state_atol=atol,
+                                observer=self.observer)
 
 
 def controller_schedule(artifact, structure_json: str, n_points: int) -> ControllerSchedule:
@@ -423,7 +457,9 @@ def controller_schedule(artifact, structure_json: str, n_points: int) -> Control
     if artifact.structure_json != structure_json:
         raise ArtifactError(f"{artifact.path}: designed for a different structure than the plan's")
     tendons = np.array([int(str(n).removeprefix("L0_t")) - 1 for n in d["controller/output_names"]])
-    return ControllerSchedule(d["controller/A"], d["controller/B"], d["controller/C"], d["controller/D"], tendons)
+    observer = tuple(d[f"controller/observer_{m}"] for m in "ABC") if "controller/observer_A" in d else None
+    return ControllerSchedule(d["controller/A"], d["controller/B"], d["controller/C"], d["controller/D"], tendons,
+                              observer)
 
 
 def _nodal_item(structure: Structure, text: str, option: str) -> tuple[int, int, str]:
@@ -479,3 +515,60 @@ def disturbance_loads(structure: Structure, items: list[str], t_end: float, ramp
     for node, axis, f, t0, t1 in pulses:
         values[:, node, axis] += f * np.interp(knots, [t0, t0 + ramp, t1, t1 + ramp], [0.0, 1.0, 1.0, 0.0])
     return NodalLoads(np.array(knots), values)
+
+
+def _gaussian_knots(rng: np.random.Generator, t_end: float, rate: float, columns: int) -> tuple[np.ndarray, np.ndarray]:
+    """Knot times ``k / rate`` covering [0, t_end] and standard normal values (K, columns) drawn from ``rng``."""
+    times = np.arange(int(np.ceil(t_end * rate)) + 1) / rate
+    return times, rng.standard_normal((times.size, columns))
+
+
+def measurement_noise(columns: int, rms: float, bandwidth: float, t_end: float, seed: int) -> PiecewiseLinear:
+    """Seeded white measurement noise [m] on ``columns`` measured coordinates, up to ``bandwidth`` [Hz].
+
+    Independent normal values of standard deviation ``rms`` at knots ``2 * bandwidth``
+    per second (the Nyquist rate of the band), linear in between; the same ``seed``
+    gives the same noise. The integrator restarts at every knot. (The synth design
+    weights noise by a high-pass filter, Section 4.2.2; in simulation it is white up
+    to the bandwidth.)
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[0])
+    times, values = _gaussian_knots(rng, t_end, 2.0 * bandwidth, columns)
+    return piecewise_linear(times, rms * values)
+
+
+def actuator_friction(n_t: int, rms: float, corner: float, t_end: float, seed: int) -> PiecewiseLinear:
+    """Seeded actuator friction [m]: a low-frequency rest-length disturbance per tendon (Section 4.2.2).
+
+    The thesis models friction in the actuators as a disturbance on the rest lengths,
+    "mainly a low frequent phenomenon" (low-pass weighted in the design). Here each
+    tendon gets an independent first-order low-pass (Ornstein-Uhlenbeck) process with
+    corner ``corner`` [Hz] and stationary standard deviation ``rms``, sampled exactly
+    (``d_{k+1} = a d_k + sqrt(1 - a^2) rms xi_k``, ``a = exp(-2 pi corner / rate)``) at
+    knots ``rate = 50 * corner`` per second, linear in between (integrator restarts),
+    started from its stationary distribution. Its own random stream: adding noise does
+    not change it.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1])
+    rate = 50.0 * corner
+    times, xi = _gaussian_knots(rng, t_end, rate, n_t)
+    a = np.exp(-2.0 * np.pi * corner / rate)
+    d = np.empty_like(xi)
+    d[0] = rms * xi[0]
+    for k in range(1, xi.shape[0]):
+        d[k] = a * d[k - 1] + np.sqrt(1.0 - a * a) * rms * xi[k]
+    return piecewise_linear(times, d)
+
+
+def parse_signal_option(text: str, option: str, default_hz: float) -> tuple[float, float]:
+    """``'RMS[@HZ]'`` -> (rms [m], frequency [Hz], default ``default_hz``) of --noise / --friction; errors name the option."""
+    from tenscli.errors import StructureError
+
+    rms, _, hz = text.partition("@")
+    try:
+        values = float(rms), float(hz) if hz else default_hz
+    except ValueError:
+        raise StructureError(f"{option}: expected METRES_RMS[@HZ], e.g. 1e-6@1000, got '{text}'") from None
+    if not (values[0] >= 0 and values[1] > 0 and np.all(np.isfinite(values))):
+        raise StructureError(f"{option}: the RMS must be >= 0 and the frequency > 0, got '{text}'")
+    return values

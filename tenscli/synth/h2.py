@@ -33,12 +33,20 @@ from tenscli.synth.plant import AugmentedPlant
 
 @dataclass(frozen=True)
 class Controller:
-    """``x_c' = A x_c + B y``, ``u = C x_c + D y`` (n_c states, n_y inputs, n_u outputs)."""
+    """``x_c' = A x_c + B y``, ``u = C x_c + D y`` (n_c states, n_y inputs, n_u outputs).
+
+    ``observer``: for the observer-based H2 controller, the plant model it runs
+    ``(A_o, B_o, C_o)`` = the augmented plant's ``A, B2, C2`` in the scaled states, with
+    ``A = A_o + B_o C - B C_o`` (``L = -B``, ``F = C``); sparse, so a simulation evaluates
+    the controller through them (:class:`tenscli.dynamics.LinearController`). None for a
+    reduced controller.
+    """
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
     D: np.ndarray
+    observer: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def order(self) -> int:
@@ -110,7 +118,7 @@ def h2_controller(P: AugmentedPlant, scaling: np.ndarray, *, label: str = "the o
     F = -np.linalg.solve(R1, B2.T @ X + P.D12.T @ C1)
     L = -np.linalg.solve(R2, (Y @ C2.T + B1 @ P.D21.T).T).T
     norm = float(np.sqrt(max(np.trace(B1.T @ X @ B1) + np.trace(R1 @ F @ Y @ F.T), 0.0)))
-    K = Controller(A + B2 @ F + L @ C2, -L, F, np.zeros((F.shape[0], C2.shape[0])))
+    K = Controller(A + B2 @ F + L @ C2, -L, F, np.zeros((F.shape[0], C2.shape[0])), observer=(A, B2, C2))
     return H2Solution(K, X, Y, F, L, norm)
 
 

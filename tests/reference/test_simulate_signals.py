@@ -1,0 +1,164 @@
+"""The closed loop's evaluation and its exogenous signals: the observer split of the controllers,
+measurement noise and actuator friction (Section 4.2.2's w and v, in the nonlinear run).
+
+Expected values are identities between two formulations (the observer split against the dense
+controller; noise against a shifted reference; friction against shifted rest lengths), statistics
+of the seeded signals against their definitions, and the physical effect the design is for
+(feedback rejects low-frequency actuator friction).
+"""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from tenscli.artifacts import read_artifact
+from tenscli.dynamics import DynamicModel, LinearController, equilibrium_state, simulate
+from tenscli.dynamics_kernels import piecewise_linear
+from tenscli.simulate import actuator_friction, controller_schedule, measurement_noise, run_feedforward
+from tests.conftest import load, run_cli
+
+
+@pytest.fixture(scope="module")
+def thesis_loop(thesis_plan, thesis_controllers):
+    """The thesis structure, its plan references and the synthesised controller schedule."""
+    plan = read_artifact(thesis_plan, "plan")
+    refs = {"p_ref": plan.data["plan/p_ref"], "tendon_forces": plan.data["plan/tendon_forces"],
+            "rest_lengths": plan.data["plan/rest_lengths"]}
+    schedule = controller_schedule(read_artifact(thesis_controllers, "synth"), plan.structure_json, refs["p_ref"].shape[0])
+    return plan.structure(), refs, schedule
+
+
+def test_observer_split_evaluates_the_same_controller(thesis_loop, monkeypatch):
+    # The loop evaluates x_c' = A_o x_c + B_o (C x_c) + B (C_o x_c + e) with the sparse plant model of
+    # each observer-based controller; the dense A (141 x 141) must give the same run, to the integration
+    # tolerance. The controller states are integrated to 1e-11 m of rest length by default, where the two
+    # runs differ by 1e-7 of the motion (3.7e-11 m) and 2.5e-9 m of effort; with 1e-14 (set here), measured
+    # 2e-10 of the motion and 4e-12 m of effort (of 1.6e-5 m) over 0.05 s with two controller switches.
+    import tenscli.simulate
+
+    monkeypatch.setattr(tenscli.simulate, "CONTROLLER_OUTPUT_ATOL", 1e-14)
+    structure, refs, schedule = thesis_loop
+    assert schedule.observer is not None
+    split = run_feedforward(structure, **refs, t_end=0.05, controller=schedule)
+    dense = run_feedforward(structure, **refs, t_end=0.05, controller=dataclasses.replace(schedule, observer=None))
+    P_s, P_d = split.simulation.positions, dense.simulation.positions
+    motion = np.max(np.abs(P_d - P_d[0]))
+    assert motion > 1e-4
+    assert np.max(np.abs(P_s - P_d)) <= 2e-9 * motion
+    u_s, u_d = split.feedback_effort, dense.feedback_effort
+    assert np.max(np.abs(u_s - u_d)) <= 1e-5 * np.max(np.abs(u_d))
+    # the artifact's split reproduces its A (synth: A = A_o + B_o C - B C_o)
+    A_o, B_o, C_o = (M[10] for M in schedule.observer)
+    A, B, C = schedule.A[10], schedule.B[10], schedule.C[10]
+    assert np.max(np.abs(A_o + B_o @ C - B @ C_o - A)) <= 1e-12 * np.max(np.abs(A))
+    assert np.count_nonzero(A_o) < 0.05 * A_o.size  # why it is faster: the plant model is sparse
+
+
+def test_an_inconsistent_observer_split_is_refused(thesis_loop):
+    structure, refs, schedule = thesis_loop
+    A_o, B_o, C_o = schedule.observer
+    bad = dataclasses.replace(schedule, observer=(A_o * 1.001, B_o, C_o))
+    with pytest.raises(ValueError, match="observer split"):
+        run_feedforward(structure, **refs, t_end=0.01, controller=bad)
+
+
+def _cross2d_loop(model, structure, reference_shift=0.0, noise=None):
+    """cross2d with a first-order controller from node 4's height to tendon 1's rest length."""
+    y0 = structure.nodes[3, 1]
+    reference = piecewise_linear([0.0, 0.02], [[y0 - reference_shift], [y0 + 5e-6 - reference_shift]])
+    P = np.zeros((model.n_t, 1))
+    P[0, 0] = 1.0
+    return LinearController(outputs=np.array([3 * structure.dim + 1]), reference=reference, A=np.array([[-300.0]]),
+                            B=np.array([[300.0]]), C=np.array([[0.4]]), D=np.array([[0.2]]), P=P, noise=noise)
+
+
+def test_measurement_noise_enters_as_a_shifted_reference():
+    # e = y + n - r: a constant noise n = delta is the same loop as the reference lowered by delta.
+    s = load("cross2d")
+    model = DynamicModel(s)
+    eq = equilibrium_state(model)
+    delta = 2e-6
+    noisy = _cross2d_loop(model, s, noise=piecewise_linear([0.0], [[delta]]))
+    shifted = _cross2d_loop(model, s, reference_shift=delta)
+    a = simulate(model, t_end=0.04, rest_lengths=eq.rest_lengths, x0=eq.x0, controller=noisy)
+    b = simulate(model, t_end=0.04, rest_lengths=eq.rest_lengths, x0=eq.x0, controller=shifted)
+    motion = np.max(np.abs(b.positions - b.positions[0]))
+    assert motion > 1e-7
+    # equal to rounding: measured 5e-15 m on coordinates of 0.5 m (the motion is 1.5e-6 m)
+    assert np.max(np.abs(a.positions - b.positions)) <= 1e-13
+
+
+def test_friction_enters_as_a_rest_length_offset():
+    # L_t0 = L_t0,ff + d: a constant d on tendon 2 is the same run as its rest length shortened by hand.
+    s = load("cross2d")
+    model = DynamicModel(s)
+    eq = equilibrium_state(model)
+    d = np.zeros(model.n_t)
+    d[1] = -3e-6
+    a = simulate(model, t_end=0.03, rest_lengths=eq.rest_lengths, x0=eq.x0, disturbance=piecewise_linear([0.0], d[None]))
+    b = simulate(model, t_end=0.03, rest_lengths=eq.rest_lengths + d, x0=eq.x0)
+    motion = np.max(np.abs(b.positions - b.positions[0]))
+    assert motion > 1e-7
+    assert np.max(np.abs(a.positions - b.positions)) <= 1e-13  # equal to rounding, as above
+    np.testing.assert_allclose(a.rest_lengths, b.rest_lengths, rtol=0, atol=1e-16)
+
+
+def test_seeded_signals_have_their_statistics():
+    n = measurement_noise(3, 2e-6, 1000.0, 20.0, seed=4)
+    assert np.array_equal(n.values, measurement_noise(3, 2e-6, 1000.0, 20.0, seed=4).values)
+    assert not np.array_equal(n.values, measurement_noise(3, 2e-6, 1000.0, 20.0, seed=5).values)
+    np.testing.assert_allclose(np.diff(n.times), 1 / 2000.0, rtol=1e-9)  # knots at the Nyquist rate of the band
+    # 40001 independent knots per column: the sample RMS is within 3 % of 2e-6 (about 8 standard errors;
+    # measured within 0.7 %, cross-correlations below 0.007)
+    np.testing.assert_allclose(np.sqrt(np.mean(n.values**2, axis=0)), 2e-6, rtol=0.03)
+    assert np.max(np.abs(np.corrcoef(n.values.T) - np.eye(3))) < 0.03
+    f = actuator_friction(4, 1e-6, 5.0, 400.0, seed=4)
+    x = f.values
+    # stationary std over 2000 corner periods (measured within 0.5 %), lag-1 correlation (measured within 0.001)
+    np.testing.assert_allclose(np.sqrt(np.mean(x**2, axis=0)), 1e-6, rtol=0.05)
+    a = np.exp(-2 * np.pi * 5.0 / 250.0)  # AR(1) coefficient at 50 knots per corner period
+    lag1 = np.sum(x[1:] * x[:-1], axis=0) / np.sum(x**2, axis=0)
+    np.testing.assert_allclose(lag1, a, atol=0.005)
+    # its own random stream: the friction does not depend on whether noise is drawn
+    assert not np.allclose(f.values[:100, 0] / 1e-6, n.values[:100, 0] / 2e-6)
+
+
+def test_feedback_rejects_low_frequency_actuator_friction(thesis_loop):
+    # Slow friction (1 um RMS below 2 Hz) on every rest length during the thesis shape change: its effect
+    # on p_cont (the run with friction minus the run without) open loop and with the H2 controllers.
+    # The loop's sensitivity is small at low frequency (about -30 dB, Fig. 5.18). Measured: 6.0e-6 m RMS
+    # open loop, 4.8e-8 m with feedback (126 x less).
+    structure, refs, schedule = thesis_loop
+    friction = actuator_friction(structure.n_tendons, 1e-6, 2.0, 0.3, seed=1)
+    effect = {}
+    for name, ctl in (("ff", None), ("fb", schedule)):
+        clean = run_feedforward(structure, **refs, t_end=0.3, controller=ctl)
+        rough = run_feedforward(structure, **refs, t_end=0.3, controller=ctl, friction=friction)
+        effect[name] = np.sqrt(np.mean((rough.error - clean.error) ** 2))
+        if ctl is not None:  # the effort excludes the friction: L_t0 = L_t0,ff + d + u_fb
+            np.testing.assert_allclose(rough.feedback_effort + rough.friction + rough.feedforward_rest_lengths,
+                                       rough.simulation.rest_lengths, rtol=0, atol=1e-15)
+    assert effect["ff"] > 1e-7
+    assert effect["fb"] < effect["ff"] / 10
+
+
+def test_simulate_noise_and_friction_options(thesis_plan, thesis_controllers, tmp_path):
+    args = ["--t-end", "0.02", "--json", "-q", "--controller", thesis_controllers, "--noise", "1e-7@500",
+            "--friction", "1e-6@5", "--seed", "3"]
+    outs = []
+    for k in range(2):
+        r = run_cli("simulate", thesis_plan, "-o", tmp_path / f"n{k}.h5", *args)
+        assert r.returncode == 0, r.stderr
+        outs.append(read_artifact(tmp_path / f"n{k}.h5", "simulate"))
+    summary = json.loads(r.stdout)
+    assert 0 < summary["measurement_noise_rms [m]"] < 3e-7 and 0 < summary["friction_rms [m]"] < 5e-6
+    a, b = outs
+    assert np.array_equal(a.data["positions"], b.data["positions"])  # seeded: the same run twice
+    assert a.data["measurement_noise"].shape == (a.data["time"].size, 15) and int(a.attrs["seed"]) == 3
+    bad = run_cli("simulate", thesis_plan, "-o", tmp_path / "x.h5", "--noise", "1e-7")
+    assert bad.returncode == 2 and "--noise" in bad.stderr and "--controller" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.h5").exists()
+    bad = run_cli("simulate", thesis_plan, "-o", tmp_path / "x.h5", "--friction", "big")
+    assert bad.returncode == 2 and "--friction" in bad.stderr and not (tmp_path / "x.h5").exists()

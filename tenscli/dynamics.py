@@ -1206,7 +1206,7 @@ def _simulate_compiled(model, schedule, x0, t_samples, stops, rtol, atol, max_st
         raise SimulationError(_too_many(max_transitions, t_code, int(tr_tendon[n_tr - 1])))
     transitions = tuple(Transition(float(tr_time[k]), int(tr_tendon[k]), bool(tr_taut[k])) for k in range(n_tr))
     time, X = t_samples[:filled], states[:filled]
-    L0, L0_dot, _ = kernels.commanded_rest_lengths_batch(prob, time, X)
+    L0, L0_dot = kernels.commanded_rest_lengths_batch(prob, time, X)
     return _sampled(model, time, X[:, : 2 * n_q].copy(), X[:, 2 * n_q :].copy(), L0, L0_dot, branches[:filled],
                     transitions, nfev, segments, COMPILED, rtol, atol_full)
 

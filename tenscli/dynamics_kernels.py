@@ -775,29 +775,25 @@ def _controller_into(m, controller, seg, t, ws, state_rates):
 def commanded_rest_lengths_batch(prob, ts, X):
     """:func:`commanded_rest_lengths_into` at samples: times ``ts (N,)``, states ``X (N, 2 n_q + n_c)`` (x, not z).
 
-    Returns L_t0, L_t0' (N, n_t) and x_c' (N, n_c); the controller segment of each sample
-    by :func:`controller_segment`.
+    Returns L_t0, L_t0' (N, n_t); the controller segment of each sample by
+    :func:`controller_segment`.
     """
     m = prob.model
     n_t = m.n_t
     n_z = X.shape[1]
-    n_c = n_z - 2 * m.free_index.size
     ws = problem_workspace(prob, n_z)
     L0 = np.empty((ts.size, n_t))
     L0_dot = np.empty((ts.size, n_t))
-    xc_dot = np.empty((ts.size, n_c))
     z = np.empty(n_z)
     for s in range(ts.size):
         seg = controller_segment(prob.controller.switch_times, ts[s])
         for k in range(n_z):
             z[k] = X[s, k] - prob.x_ref[k]
-        commanded_rest_lengths_into(prob, seg, ts[s], z, ws, True)
+        commanded_rest_lengths_into(prob, seg, ts[s], z, ws, False)
         for i in range(n_t):
             L0[s, i] = ws.tendons[0, i]
             L0_dot[s, i] = ws.tendons[1, i]
-        for i in range(n_c):
-            xc_dot[s, i] = ws.xc_dot[i]
-    return L0, L0_dot, xc_dot
+    return L0, L0_dot
 
 
 @numba.njit(**HOT)

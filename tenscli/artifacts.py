@@ -21,12 +21,15 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from tenscli import __version__
 from tenscli.errors import ArtifactError
+
+if TYPE_CHECKING:
+    from tenscli.stdio import Input
 
 SCHEMA_VERSION = 1
 FORMAT = "tenscli"
@@ -95,6 +98,9 @@ def write_artifact(
     """Write an artifact atomically: a temporary file beside ``path``, then ``os.replace``."""
     import h5py
 
+    from tenscli.stdio import no_stdout
+
+    no_stdout(path, "an HDF5 artifact")
     with atomic_path(path, "artifact") as tmp, h5py.File(tmp, "w", track_order=True) as f:
         f.attrs["format"] = FORMAT
         f.attrs["stage"] = stage
@@ -123,13 +129,18 @@ def write_artifact(
 
 @dataclass(frozen=True)
 class Artifact:
-    """An artifact read back: root attributes and every dataset as a numpy array."""
+    """An artifact read back: root attributes and every dataset as a numpy array.
+
+    ``path`` names it in messages and provenance (``<stdin>`` when read from ``-``);
+    ``file`` is where its bytes are (for stdin a temporary copy), None: ``path``.
+    """
 
     path: str
     stage: str
     attrs: dict[str, Any]
     data: dict[str, np.ndarray]
     units: dict[str, str]
+    file: str | None = None
 
     @property
     def structure_json(self) -> str:
@@ -144,29 +155,32 @@ class Artifact:
 
     def provenance_entry(self) -> dict[str, str]:
         """How a downstream artifact names this one."""
-        return {"stage": self.stage, "path": self.path, "sha256": file_sha256(self.path)}
+        return {"stage": self.stage, "path": self.path, "sha256": file_sha256(self.file or self.path)}
 
 
-def read_artifact(path: str | Path, stage: str | None = None) -> Artifact:
-    """Read a tenscli artifact; raise :class:`ArtifactError` if it is not one, or not of ``stage``."""
+def read_artifact(path: str | Path | Input, stage: str | None = None) -> Artifact:
+    """Read a tenscli artifact (``-``: from stdin); raise :class:`ArtifactError` if it is not one, or not of ``stage``."""
     import h5py
 
-    path = Path(path)
+    from tenscli.stdio import open_input
+
+    source = open_input(path, "artifact")
+    shown, path = source.name, source.file
     if not path.is_file():
-        raise ArtifactError(f"{path}: no such artifact file")
+        raise ArtifactError(f"{shown}: no such artifact file")
     try:
         f = h5py.File(path, "r")
     except OSError:
-        raise ArtifactError(f"{path}: not an HDF5 file") from None
+        raise ArtifactError(f"{shown}: not an HDF5 file") from None
     with f:
         if f.attrs.get("format") != FORMAT:
-            raise ArtifactError(f"{path}: not a tenscli artifact (no format='tenscli' attribute)")
+            raise ArtifactError(f"{shown}: not a tenscli artifact (no format='tenscli' attribute)")
         found = str(f.attrs.get("stage"))
         if stage is not None and found != stage:
-            raise ArtifactError(f"{path}: a '{found}' artifact, but a '{stage}' artifact is needed here")
+            raise ArtifactError(f"{shown}: a '{found}' artifact, but a '{stage}' artifact is needed here")
         version = int(f.attrs.get("schema_version", -1))
         if version != SCHEMA_VERSION:
-            raise ArtifactError(f"{path}: artifact schema version {version}, this tenscli reads {SCHEMA_VERSION}")
+            raise ArtifactError(f"{shown}: artifact schema version {version}, this tenscli reads {SCHEMA_VERSION}")
         attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
         data, units = {}, {}
 
@@ -179,7 +193,7 @@ def read_artifact(path: str | Path, stage: str | None = None) -> Artifact:
                 units[name] = str(obj.attrs.get("unit", ""))
 
         f.visititems(visit)
-    return Artifact(path=str(path), stage=found, attrs=attrs, data=data, units=units)
+    return Artifact(path=shown, stage=found, attrs=attrs, data=data, units=units, file=str(path))
 
 
 def structure_datasets(structure) -> dict[str, Dataset]:

@@ -71,7 +71,7 @@ def _warn(lines, quiet: bool) -> None:
 @app.command()
 @guarded
 def statics(
-    structure: Path = typer.Argument(..., help="Structure file (YAML).", show_default=False),
+    structure: Path = typer.Argument(..., help="Structure file (YAML); - reads stdin.", show_default=False),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the statics artifact (HDF5) here."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No warnings on stderr."),
@@ -79,6 +79,8 @@ def statics(
     """Element forces with and without gravity, limits, rest lengths, manipulability, collisions.
 
     Example: tenscli statics structures/thesis2d.yaml -o build/statics.h5
+
+    Example: cat structures/thesis2d.yaml | tenscli statics - --json
 
     Exit 3 when no equilibrium has every tendon at or above alpha (nothing is
     written); exit 4 when a force limit or a collision is violated (the artifact
@@ -103,7 +105,7 @@ def statics(
         provenance = Provenance(loaded.path, loaded.sha256, loaded.spec.model_dump_json())
         write_artifact(output, stage="statics", provenance=provenance, datasets=statics_datasets(report))
     if not report.within_limits:
-        _fail(f"{structure}: a limit is violated: {summary['governing']['element'] if summary['governing'] else 'collision'}"
+        _fail(f"{loaded.path}: a limit is violated: {summary['governing']['element'] if summary['governing'] else 'collision'}"
               + (f", collisions {summary['collision']['colliding']}" if summary["collision"].get("colliding") else ""),
               EXIT_LIMIT_VIOLATED)
 
@@ -121,29 +123,32 @@ def _progress(quiet: bool):
 
 
 def _load_structure_input(path: Path):
-    """A structure file, or an artifact that carries one; returns (spec, path, sha256, upstream)."""
+    """A structure file, or an artifact that carries one (``-``: either, from stdin); returns (spec, path, sha256, upstream)."""
     from tenscli.artifacts import read_artifact
     from tenscli.model.load import load_structure
     from tenscli.model.spec import StructureSpec
+    from tenscli.stdio import open_input
 
+    source = open_input(path, "structure file")
     try:
-        with open(path, "rb") as fh:
+        with open(source.file, "rb") as fh:
             is_hdf5 = fh.read(8) == b"\x89HDF\r\n\x1a\n"
     except OSError:
         is_hdf5 = False
     if is_hdf5:
-        art = read_artifact(path, "statics")
+        art = read_artifact(source, "statics")
         spec = StructureSpec.model_validate_json(art.structure_json)
         return spec, art.attrs["input_path"], art.attrs["input_sha256"], (art.provenance_entry(),)
-    loaded = load_structure(path)
+    loaded = load_structure(source)
     return loaded.spec, loaded.path, loaded.sha256, ()
 
 
 @app.command()
 @guarded
 def plan(
-    structure: Path = typer.Argument(..., help="Structure file (YAML), or a statics artifact.", show_default=False),
-    plan_file: Optional[Path] = typer.Argument(None, help="Plan file (YAML); default: the structure's plan section."),
+    structure: Path = typer.Argument(..., help="Structure file (YAML), or a statics artifact; - reads stdin.",
+                                     show_default=False),
+    plan_file: Optional[Path] = typer.Argument(None, help="Plan file (YAML; - reads stdin); default: the structure's plan section."),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the plan artifact (HDF5) here."),
     whole_trajectory: Optional[bool] = typer.Option(
         None, "--whole-trajectory/--step-by-step", help="Also optimise all steps jointly (default: as the plan says)."
@@ -165,7 +170,9 @@ def plan(
     from tenscli.plan.solve import PlanInfeasibleError
     from tenscli.plan.stage import plan_attrs, plan_datasets, plan_summary, run_plan
     from tenscli.report import format_plan
+    from tenscli.stdio import display_name, single_stdin
 
+    single_stdin(structure, plan_file)
     spec, input_path, input_sha, upstream = _load_structure_input(structure)
     if plan_file is not None:
         loaded_plan = load_plan(plan_file, spec)
@@ -173,7 +180,7 @@ def plan(
     elif spec.plan is not None:
         plan_spec, plan_source = spec.plan, {"path": input_path, "sha256": input_sha, "section": "plan"}
     else:
-        raise StructureError(f"{structure}: no plan: give a plan file or a 'plan' section in the structure file")
+        raise StructureError(f"{display_name(structure)}: no plan: give a plan file or a 'plan' section in the structure file")
     model = Structure.from_spec(spec)
     failure = None
     try:
@@ -194,7 +201,7 @@ def plan(
 @app.command()
 @guarded
 def simulate(
-    plan_artifact: Path = typer.Argument(..., help="Plan artifact (HDF5) from tenscli plan.", show_default=False),
+    plan_artifact: Path = typer.Argument(..., help="Plan artifact (HDF5) from tenscli plan; - reads stdin.", show_default=False),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the simulation artifact (HDF5) here."),
     controller: Optional[Path] = typer.Option(None, "--controller", help="Controller artifact (HDF5) from tenscli synth: feedback in the loop (Fig. 5.17)."),
     t_traj: float = typer.Option(1.0, "--t-traj", min=1e-6, help="Trajectory time T_traj [s] (thesis: 1 s)."),
@@ -225,7 +232,9 @@ def simulate(
     from tenscli.simulate import (EQ_3_21, INTERPOLATE, LINEAR, SMOOTH, actuator_friction, controller_schedule,
                                   disturbance_loads, feedforward_datasets, feedforward_summary, measurement_noise,
                                   parse_nodal_values, parse_signal_option, run_feedforward)
+    from tenscli.stdio import single_stdin
 
+    single_stdin(plan_artifact, controller)
     if feedforward not in (EQ_3_21, INTERPOLATE):
         raise ArtifactError(f"--feedforward: expected '{EQ_3_21}' or '{INTERPOLATE}', got '{feedforward}'")
     if timing not in (LINEAR, SMOOTH):
@@ -267,7 +276,8 @@ def simulate(
 @app.command()
 @guarded
 def linearize(
-    artifact: Path = typer.Argument(..., help="Plan artifact (all operating points) or statics artifact (one).", show_default=False),
+    artifact: Path = typer.Argument(..., help="Plan artifact (all operating points) or statics artifact (one); - reads stdin.",
+                                    show_default=False),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the linear-model artifact (HDF5) here."),
     inputs: Optional[str] = typer.Option(None, "--inputs", help="Active tendons, 1-based, comma-separated (default: all)."),
     outputs: str = typer.Option("positions,tendon_lengths,tendon_forces", "--outputs",
@@ -307,14 +317,15 @@ def linearize(
 @app.command()
 @guarded
 def plot(
-    artifacts: list[Path] = typer.Argument(..., help="Artifact (HDF5); several simulate artifacts: overlaid.",
+    artifacts: list[Path] = typer.Argument(..., help="Artifact (HDF5; - reads stdin); several simulate artifacts: overlaid.",
                                            show_default=False),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Directory for the figures; default "
-                                          "<artifact>_figures/ beside the (first) artifact."),
+                                          "<artifact>_figures/ beside the (first) artifact (stdin: ./stdin_figures/)."),
     fmt: str = typer.Option("png", "--format", help="png, svg or pdf (animations are always GIF)."),
     animation: bool = typer.Option(True, "--animation/--no-animation", help="Also write the GIF animations."),
+    as_json: bool = typer.Option(False, "--json", help="Print what was written as JSON on stdout."),
 ) -> None:
-    """Figures of an artifact, one file each, named after what they show (thesis Ch. 5).
+    """Figures of an artifact, one file each, named after what they show (thesis Ch. 5); prints the files.
 
     Example: tenscli plot build/plan.h5 -o build/figures
 
@@ -322,22 +333,25 @@ def plot(
     comparison figures instead: errors, elongations and control effort side by side.
     """
     from tenscli.errors import StructureError
-    from tenscli.plot import FORMATS, plot_artifact, plot_artifacts
+    from tenscli.plot import FORMATS, plot_summary, write_figures
+    from tenscli.stdio import no_stdout, single_stdin
 
     if fmt not in FORMATS:
         raise StructureError(f"--format: expected one of {', '.join(FORMATS)}, got '{fmt}'")
-    if len(artifacts) == 1:
-        written = plot_artifact(artifacts[0], output, fmt, animations=animation)
+    single_stdin(*artifacts)
+    no_stdout(output, "the figures", "give a directory")
+    result = write_figures(artifacts, output, fmt, animations=animation)
+    if as_json:
+        typer.echo(json.dumps(plot_summary(result), indent=2))
     else:
-        written = plot_artifacts(artifacts, output, fmt)
-    for path in written:
-        typer.echo(str(path))
+        for figure in result.figures:
+            typer.echo(str(figure.path))
 
 
 @app.command()
 @guarded
 def info(
-    artifact: Path = typer.Argument(..., help="Artifact (HDF5).", show_default=False),
+    artifact: Path = typer.Argument(..., help="Artifact (HDF5); - reads stdin.", show_default=False),
     as_json: bool = typer.Option(False, "--json", help="Print it as JSON on stdout."),
 ) -> None:
     """Stage, structure, provenance, datasets with shapes and units, and the headline numbers of an artifact.
@@ -353,8 +367,10 @@ def info(
 @app.command()
 @guarded
 def synth(
-    linear_artifact: Path = typer.Argument(..., help="Linear-model artifact (HDF5) from tenscli linearize.", show_default=False),
-    synth_file: Optional[Path] = typer.Argument(None, help="Synth file (YAML): configuration and weighting filters; default: the built-in thesis2d tuning."),
+    linear_artifact: Path = typer.Argument(..., help="Linear-model artifact (HDF5) from tenscli linearize; - reads stdin.",
+                                           show_default=False),
+    synth_file: Optional[Path] = typer.Argument(None, help="Synth file (YAML; - reads stdin): configuration and weighting "
+                                                           "filters; default: the built-in thesis2d tuning."),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the controller artifact (HDF5) here."),
     workers: int = typer.Option(1, "--workers", "-j", min=1, help="Processes for the operating points (same results for any N)."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
@@ -369,7 +385,9 @@ def synth(
     from tenscli.report import format_synth
     from tenscli.synth.spec import SynthSpec
     from tenscli.synth.stage import linear_plants, run_synth, synth_datasets, synth_summary
+    from tenscli.stdio import display_name, single_stdin
 
+    single_stdin(linear_artifact, synth_file)
     art = read_artifact(linear_artifact, "linearize")
     spec, digest = load_synth(synth_file) if synth_file is not None else (SynthSpec(), None)
     structure = art.structure()
@@ -379,7 +397,7 @@ def synth(
     summary = synth_summary(result)
     typer.echo(json.dumps(summary, indent=2) if as_json else format_synth(summary))
     if output is not None:
-        upstream = (art.provenance_entry(),) + (({"stage": "synth-input", "path": str(synth_file), "sha256": digest},) if synth_file else ())
+        upstream = (art.provenance_entry(),) + (({"stage": "synth-input", "path": display_name(synth_file), "sha256": digest},) if synth_file else ())
         provenance = Provenance(art.attrs["input_path"], art.attrs["input_sha256"], art.structure_json, upstream)
         write_artifact(output, stage="synth", provenance=provenance, datasets=synth_datasets(result, structure),
                        attrs={"synth": spec.model_dump_json(), "configuration": spec.configuration, "measurement": spec.measurement})
@@ -388,15 +406,19 @@ def synth(
 @app.command("export-mjcf")
 @guarded
 def export_mjcf(
-    structure: Path = typer.Argument(..., help="Structure file (YAML).", show_default=False),
-    output: Path = typer.Option(..., "-o", "--output", help="Write the MJCF model (XML) here.", show_default=False),
+    structure: Path = typer.Argument(..., help="Structure file (YAML); - reads stdin.", show_default=False),
+    output: Path = typer.Option(..., "-o", "--output", help="Write the MJCF model (XML) here; - writes it to stdout "
+                                "(the summary line then goes to stderr).", show_default=False),
     timestep: Optional[float] = typer.Option(
         None, "--timestep", help="MuJoCo's RK4 step [s]; default 0.5 / (highest natural frequency bound), 1-2-5 rounded."
     ),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout (not with -o -)."),
 ) -> None:
     """MuJoCo model (MJCF) of the structure, at rest in its statics equilibrium (rest lengths Eq. 3.21).
 
     Example: tenscli export-mjcf structures/thesis2d.yaml -o thesis2d.xml
+
+    Example: tenscli export-mjcf - -o - < structures/cross2d.yaml > cross2d.xml
 
     Bodies with the bars' mass and inertia, joints for the supports, one-sided
     spatial tendons (stiffness E A / L_t0, dead band below L_t0, damping d_damp).
@@ -404,34 +426,59 @@ def export_mjcf(
     cannot express (nothing is written).
     """
     from tenscli.errors import StructureError
-    from tenscli.mjcf import export_structure, write_mjcf
+    from tenscli.mjcf import export_structure, export_summary, write_mjcf
     from tenscli.model.load import load_structure
     from tenscli.model.structure import Structure
+    from tenscli.stdio import STDOUT_NAME, is_stdio
 
     if timestep is not None and not timestep > 0:
         raise StructureError(f"--timestep: must be positive, got {timestep:g} s")
+    to_stdout = is_stdio(output)
+    if to_stdout and as_json:
+        raise StructureError("--json with -o -: both would go to stdout; write the model to a file")
     loaded = load_structure(structure)
     model = Structure.from_spec(loaded.spec)
-    comment = f"tenscli {__version__} export-mjcf {structure.name} (sha256 {loaded.sha256})"
+    comment = f"tenscli {__version__} export-mjcf {Path(loaded.path).name} (sha256 {loaded.sha256})"
     result = export_structure(model, timestep=timestep, comment=comment)
     write_mjcf(output, result.xml)
-    typer.echo(f"{output}: MJCF model '{loaded.spec.name}': {model.n_bars} bodies, {result.n_coordinates} joint "
-               f"coordinates, {model.n_tendons} tendons, RK4 step {result.timestep:g} s")
+    if as_json:
+        summary = export_summary(model, result)
+        summary["output"] = str(output)
+        summary["input"] = {"path": loaded.path, "sha256": loaded.sha256}
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        typer.echo(f"{STDOUT_NAME if to_stdout else output}: MJCF model '{loaded.spec.name}': {model.n_bars} bodies, "
+                   f"{result.n_coordinates} joint coordinates, {model.n_tendons} tendons, RK4 step {result.timestep:g} s",
+                   err=to_stdout)
 
 
 @app.command()
 @guarded
-def validate(structure: Path = typer.Argument(..., help="Structure file (YAML).", show_default=False)) -> None:
-    """Check a structure file and print one line about it.
+def validate(
+    structure: Path = typer.Argument(..., help="Structure file (YAML); - reads stdin.", show_default=False),
+    as_json: bool = typer.Option(False, "--json", help="Print the verdict and a structure summary as JSON on stdout."),
+) -> None:
+    """Check a structure file (with its plan section) and print one line about it.
 
     Example: tenscli validate structures/thesis2d.yaml
+
+    Example: cat structures/thesis2d.yaml | tenscli validate - --json
+
+    An invalid file is exit 2 with one line on stderr (and nothing on stdout).
     """
     from tenscli.model.load import load_structure
-    from tenscli.model.structure import Structure
+    from tenscli.model.structure import Structure, structure_summary
 
     loaded = load_structure(structure)
     s = Structure.from_spec(loaded.spec)
-    typer.echo(f"{structure}: valid {s.dim}-D structure '{s.spec.name}': {s.n_nodes} nodes, {s.n_tendons} tendons, {s.n_bars} bars")
+    if as_json:
+        plan = loaded.spec.plan
+        typer.echo(json.dumps({"valid": True, "input": {"path": loaded.path, "sha256": loaded.sha256},
+                               "structure": structure_summary(s),
+                               "plan": None if plan is None else {"steps": plan.steps}}, indent=2))
+    else:
+        typer.echo(f"{loaded.path}: valid {s.dim}-D structure '{s.spec.name}': {s.n_nodes} nodes, {s.n_tendons} tendons, "
+                   f"{s.n_bars} bars")
 
 
 @app.command()

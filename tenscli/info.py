@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from tenscli.artifacts import Artifact, file_sha256, read_artifact
+from tenscli.stdio import STDIN_NAME
 
 PROVENANCE_ATTRS = ("format", "stage", "schema_version", "tenscli_version", "input_path", "input_sha256", "structure",
                     "upstream", "summary")
@@ -54,6 +55,8 @@ def _plain(value):
 
 def _file_status(path: str, sha256: str) -> str:
     """Whether the file named in the provenance is still there, relative to the working directory, unchanged."""
+    if path == STDIN_NAME:
+        return "read from stdin"
     p = Path(path)
     if not p.is_file():
         return "not found"
@@ -75,9 +78,9 @@ def _datasets(path: str) -> list[dict]:
 
 
 def artifact_info(path: str | Path) -> dict:
-    """A JSON-ready description of the artifact at ``path``; :class:`ArtifactError` if it is not one."""
+    """A JSON-ready description of the artifact at ``path`` (``-``: stdin); :class:`ArtifactError` if it is not one."""
     from tenscli.model.spec import StructureSpec
-    from tenscli.model.structure import Structure
+    from tenscli.model.structure import Structure, structure_summary
 
     art = read_artifact(path)
     spec = StructureSpec.model_validate_json(art.structure_json)
@@ -100,12 +103,10 @@ def artifact_info(path: str | Path) -> dict:
     else:
         numbers, source = {}, "none"
     return _plain({
-        "path": str(path),
+        "path": art.path,
         "stage": art.stage,
         "schema_version": art.attrs.get("schema_version"),
-        "structure": {"name": spec.name, "dimension": structure.dim, "nodes": structure.n_nodes,
-                      "tendons": structure.n_tendons, "bars": structure.n_bars,
-                      "supported_directions": int(structure.supported.sum()), "gravity [m/s^2]": structure.gravity},
+        "structure": structure_summary(structure),
         "provenance": {"tenscli_version": art.attrs.get("tenscli_version"), "input_path": art.attrs.get("input_path"),
                        "input_sha256": art.attrs.get("input_sha256"),
                        "input_status": _file_status(art.attrs["input_path"], art.attrs["input_sha256"]),
@@ -113,7 +114,7 @@ def artifact_info(path: str | Path) -> dict:
         "attributes": attributes,
         "headline": numbers,
         "headline_source": source,
-        "datasets": _datasets(art.path),
+        "datasets": _datasets(art.file or art.path),
     })
 
 

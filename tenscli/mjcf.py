@@ -95,6 +95,14 @@ class MjcfExport(NamedTuple):
         size = {"free": 6, "ball": 3, "hinge": 1, "none": 0}
         return sum(len(j.slides) + size[j.rotation] for j in self.joints)
 
+    @property
+    def joint_types(self) -> dict[str, int]:
+        """How many MJCF joints of each type: ``slide``, ``hinge``, ``ball``, ``free``."""
+        count = {"slide": sum(len(j.slides) for j in self.joints)}
+        for kind in ("hinge", "ball", "free"):
+            count[kind] = sum(j.rotation == kind for j in self.joints)
+        return count
+
 
 class MujocoRun(NamedTuple):
     """A MuJoCo simulation sampled at a fixed rate: ``time (n_s,)`` [s], ``positions (n_s, n_nodes, dim)`` [m]."""
@@ -334,11 +342,35 @@ def export_structure(structure: Structure, *, timestep: float | None = None, com
     return MjcfExport(to_mjcf(structure, rest, timestep=h, comment=comment), rest, h, joints)
 
 
+def export_summary(structure: Structure, export: MjcfExport) -> dict:
+    """A JSON-ready summary of an export (what ``tenscli export-mjcf --json`` prints)."""
+    s = structure
+    return {
+        "structure": s.spec.name,
+        "dimension": s.dim,
+        "bodies": s.n_bars,
+        "joints": sum(export.joint_types.values()),
+        "joint_types": export.joint_types,
+        "joint_coordinates": export.n_coordinates,
+        "tendons": s.n_tendons,
+        "load_actuators": int(np.count_nonzero(np.any(s.loads != 0, axis=1))),
+        "integrator": "RK4",
+        "timestep [s]": export.timestep,
+        "rest_lengths [m]": [float(v) for v in export.rest_lengths],
+    }
+
+
 def write_mjcf(path, xml: str) -> None:
-    """Write MJCF text atomically: a temporary file beside ``path``, then ``os.replace`` (as the artifacts)."""
+    """Write MJCF text atomically: a temporary file beside ``path``, then ``os.replace`` (as the artifacts);
+    ``-``: to standard output."""
     import os
 
     from tenscli.artifacts import atomic_path
+    from tenscli.stdio import is_stdio, write_stdout
+
+    if is_stdio(path):
+        write_stdout(xml)
+        return
 
     with atomic_path(path, "the MJCF model") as tmp, open(tmp, "w", encoding="utf-8") as fh:
         fh.write(xml)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -21,11 +22,13 @@ def load(name: str):
     return Structure.from_spec(load_structure(STRUCTURES / f"{name}.yaml").spec)
 
 
-def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    """Run ``tenscli ARGS`` as a user would (a separate process)."""
-    return subprocess.run(
-        [sys.executable, "-m", "tenscli", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300
-    )
+def run_cli(*args: str, cwd: Path | None = None, stdin: Path | None = None) -> subprocess.CompletedProcess:
+    """Run ``tenscli ARGS`` as a user would (a separate process); ``stdin``: a file fed to it (``< FILE``)."""
+    with open(stdin if stdin is not None else os.devnull, "rb") as fh:
+        return subprocess.run(
+            [sys.executable, "-m", "tenscli", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300,
+            stdin=fh,
+        )
 
 
 @pytest.fixture(scope="session")
@@ -40,10 +43,12 @@ def prism3d():
 
 @pytest.fixture(scope="session")
 def thesis_plan(tmp_path_factory):
-    """The thesis plan artifact (53 operating points), built once per test session."""
+    """The thesis plan artifact (53 operating points), built once per test session;
+    the command's JSON summary is kept beside it as ``plan.json``."""
     out = tmp_path_factory.mktemp("thesis_plan") / "plan.h5"
-    result = run_cli("plan", STRUCTURES / "thesis2d.yaml", "-o", out, "-q")
+    result = run_cli("plan", STRUCTURES / "thesis2d.yaml", "-o", out, "--json", "-q")
     assert result.returncode == 0, result.stderr
+    out.with_suffix(".json").write_text(result.stdout)
     return out
 
 

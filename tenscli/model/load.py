@@ -23,6 +23,7 @@ from pydantic import BaseModel, ValidationError
 
 from tenscli.errors import StructureError
 from tenscli.model.spec import StructureSpec
+from tenscli.stdio import Input, open_input
 
 Loc = tuple[str | int, ...]
 
@@ -164,17 +165,17 @@ def _error(path: str, root: yaml.Node | None, loc: Loc, message: str) -> Structu
     return StructureError(f"{where}: {field}: {message}" if field else f"{where}: {message}")
 
 
-def _read(path: str | Path, what: str) -> tuple[str, str]:
-    """A file's text and SHA-256, or a StructureError naming it."""
-    path = Path(path)
+def _read(path: str | Path | Input, what: str) -> tuple[str, str, str]:
+    """A file's text, SHA-256 and name for messages (``<stdin>`` for ``-``), or a StructureError naming it."""
+    source = open_input(path, what)
     try:
-        raw = path.read_bytes()
+        raw = source.file.read_bytes()
     except OSError as exc:
-        raise StructureError(f"{path}: cannot read {what}: {exc.strerror}") from None
+        raise StructureError(f"{source.name}: cannot read {what}: {exc.strerror}") from None
     try:
-        return raw.decode("utf-8"), hashlib.sha256(raw).hexdigest()
+        return raw.decode("utf-8"), hashlib.sha256(raw).hexdigest(), source.name
     except UnicodeDecodeError:
-        raise StructureError(f"{path}: not a UTF-8 text file") from None
+        raise StructureError(f"{source.name}: not a UTF-8 text file") from None
 
 
 def _parse(text: str, path: str, model: type[BaseModel], what: str) -> tuple[Any, yaml.Node]:
@@ -223,10 +224,10 @@ def parse_structure_text(text: str, path: str = "<string>") -> StructureSpec:
     return spec
 
 
-def load_structure(path: str | Path) -> LoadedSpec:
-    """Read, hash and validate a structure file (Section 2.2 topology and geometry rules)."""
-    text, digest = _read(path, "structure file")
-    return LoadedSpec(spec=parse_structure_text(text, str(path)), path=str(path), sha256=digest)
+def load_structure(path: str | Path | Input) -> LoadedSpec:
+    """Read, hash and validate a structure file (Section 2.2 topology and geometry rules); ``-`` reads stdin."""
+    text, digest, name = _read(path, "structure file")
+    return LoadedSpec(spec=parse_structure_text(text, name), path=name, sha256=digest)
 
 
 @dataclass(frozen=True)
@@ -238,20 +239,20 @@ class LoadedPlan:
     sha256: str
 
 
-def load_plan(path: str | Path, spec: StructureSpec) -> LoadedPlan:
-    """Read and validate a separate plan file against the structure ``spec``."""
+def load_plan(path: str | Path | Input, spec: StructureSpec) -> LoadedPlan:
+    """Read and validate a separate plan file against the structure ``spec``; ``-`` reads stdin."""
     from tenscli.plan.spec import PlanSpec
 
-    text, digest = _read(path, "plan file")
-    plan, root = _parse(text, str(path), PlanSpec, "steps, shape, constraints, ...")
-    _check_plan(plan, spec, str(path), root, ())
-    return LoadedPlan(plan=plan, path=str(path), sha256=digest)
+    text, digest, name = _read(path, "plan file")
+    plan, root = _parse(text, name, PlanSpec, "steps, shape, constraints, ...")
+    _check_plan(plan, spec, name, root, ())
+    return LoadedPlan(plan=plan, path=name, sha256=digest)
 
 
-def load_synth(path: str | Path):
-    """Read and validate a synth file (weighting filters and controller options, Section 5.3.1)."""
+def load_synth(path: str | Path | Input):
+    """Read and validate a synth file (weighting filters and controller options, Section 5.3.1); ``-`` reads stdin."""
     from tenscli.synth.spec import SynthSpec
 
-    text, digest = _read(path, "synth file")
-    spec, _ = _parse(text, str(path), SynthSpec, "configuration, measurement, filters, ...")
+    text, digest, name = _read(path, "synth file")
+    spec, _ = _parse(text, name, SynthSpec, "configuration, measurement, filters, ...")
     return spec, digest

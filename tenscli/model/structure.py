@@ -317,3 +317,14 @@ class Structure:
 def describe_directions(mask: np.ndarray) -> list[str]:
     """``supported`` mask -> ``['1x', '2x', '2y']`` (1-based nodes), for reports."""
     return [f"{i + 1}{DIRECTIONS[d]}" for i, d in zip(*np.nonzero(mask))]
+
+
+def structure_summary(structure: Structure) -> dict:
+    """A short JSON-ready description: name, dimension, counts, supports (``validate --json``, ``info``).
+
+    ``supports`` lists the fixed nodal directions, 1-based (``['1x', '2x', '2y']``).
+    """
+    s = structure
+    return {"name": s.spec.name, "dimension": s.dim, "nodes": s.n_nodes, "tendons": s.n_tendons, "bars": s.n_bars,
+            "supports": describe_directions(s.supported), "supported_directions": int(s.supported.sum()),
+            "gravity [m/s^2]": [float(g) for g in s.gravity]}

@@ -5,9 +5,10 @@ The figures of each stage are registered in ``tenscli.plot.<stage>``
 arrays and return a :class:`matplotlib.figure.Figure`, made without pyplot, so
 plotting is headless and a notebook can call them directly::
 
-    from tenscli.plot import make_figures, plot_artifact
+    from tenscli.plot import make_figures, plot_artifact, write_figures
     figures = make_figures("build/plan.h5")          # {"plan_forces": Figure, ...}
     paths = plot_artifact("build/plan.h5", "build/figures", "svg")
+    result = write_figures(["build/plan.h5"], "build/figures")   # what was written, by name and kind
 
 Still images are written as PNG, SVG or PDF, animations as GIF.
 """
@@ -15,6 +16,7 @@ Still images are written as PNG, SVG or PDF, animations as GIF.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 from tenscli.errors import ArtifactError
 from tenscli.plot.registry import (
@@ -32,8 +34,32 @@ FORMATS = ("png", "svg", "pdf")
 DPI = 150
 NO_DATES = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}  # same data, same bytes
 
-__all__ = ["FORMATS", "Animation", "Entry", "Source", "comparison", "default_output_dir", "entries", "figure",
-           "make_comparison", "make_figures", "plot_artifact", "plot_artifacts"]
+__all__ = ["FORMATS", "Animation", "Entry", "PlotResult", "Source", "WrittenFigure", "comparison", "default_output_dir",
+           "entries", "figure", "make_comparison", "make_figures", "plot_artifact", "plot_artifacts", "plot_summary",
+           "write_figures"]
+
+
+class WrittenFigure(NamedTuple):
+    """One file written: ``path``, figure ``name`` (the registry's), ``kind`` (``"figure"`` or ``"animation"``),
+    the ``stage`` of the artifact(s) it shows and its ``description``."""
+
+    path: Path
+    name: str
+    kind: str
+    stage: str
+    description: str
+
+
+class PlotResult(NamedTuple):
+    """What :func:`write_figures` wrote: the ``artifacts`` (names) and their ``stage``, ``comparison`` (several
+    artifacts together), the ``output_dir``, the still-image ``format`` and the ``figures`` in order."""
+
+    artifacts: list[str]
+    stage: str
+    comparison: bool
+    output_dir: Path
+    format: str
+    figures: list[WrittenFigure]
 
 
 def _source(artifact) -> Source:
@@ -87,8 +113,11 @@ def make_comparison(artifacts) -> dict:
 
 
 def default_output_dir(paths) -> Path:
-    """``build/plan_figures/`` for ``build/plan.h5``; ``build/ff_vs_fb_figures/`` for two artifacts."""
-    paths = [Path(p) for p in paths]
+    """``build/plan_figures/`` for ``build/plan.h5``; ``build/ff_vs_fb_figures/`` for two artifacts;
+    ``stdin_figures/`` in the working directory for an artifact read from stdin."""
+    from tenscli.stdio import STDIN_NAME, STDIO
+
+    paths = [Path("stdin") if str(p) in (STDIO, STDIN_NAME) else Path(p) for p in paths]
     return paths[0].parent / ("_vs_".join(p.stem for p in paths) + "_figures")
 
 
@@ -121,3 +150,37 @@ def plot_artifact(path, out_dir=None, fmt: str = "png", *, animations: bool = Tr
 def plot_artifacts(paths, out_dir=None, fmt: str = "png") -> list[Path]:
     """Write the figures of several artifacts of one stage together (:func:`make_comparison`); return the files."""
     return _save(make_comparison(paths), Path(out_dir or default_output_dir(paths)), fmt)
+
+
+def write_figures(artifacts, out_dir=None, fmt: str = "png", *, animations: bool = True) -> PlotResult:
+    """``tenscli plot``: the figures of one artifact (:func:`plot_artifact`), or of several of one stage
+    together (:func:`plot_artifacts`), written into ``out_dir`` (default :func:`default_output_dir`).
+
+    ``artifacts`` are paths (``-``: stdin) or read artifacts; returns what was written, figure by figure.
+    """
+    srcs = [_source(a) for a in artifacts]
+    several = len(srcs) > 1
+    arts = [s.artifact for s in srcs]
+    made = make_comparison(arts) if several else make_figures(arts[0], animations=animations)
+    names = [s.artifact.path for s in srcs]
+    out_dir = Path(out_dir or default_output_dir(names))
+    stage = srcs[0].stage
+    table = entries(stage, several=several)
+    paths = _save(made, out_dir, fmt)
+    figures = [WrittenFigure(path, name, "animation" if isinstance(fig, Animation) else "figure", stage,
+                             table[name].description)
+               for path, (name, fig) in zip(paths, made.items())]
+    return PlotResult(names, stage, several, out_dir, fmt, figures)
+
+
+def plot_summary(result: PlotResult) -> dict:
+    """A JSON-ready summary of what :func:`write_figures` wrote (what ``tenscli plot --json`` prints)."""
+    return {
+        "artifacts": result.artifacts,
+        "stage": result.stage,
+        "comparison": result.comparison,
+        "output_dir": str(result.output_dir),
+        "format": result.format,
+        "figures": [{"path": str(f.path), "name": f.name, "kind": f.kind, "stage": f.stage,
+                     "description": f.description} for f in result.figures],
+    }

@@ -341,7 +341,7 @@ def test_info_json(artifacts, name, stage):
     art = read(artifacts[name])
     assert info["stage"] == stage
     assert info["structure"] == {"name": "thesis2d", "dimension": 2, "nodes": 12, "tendons": 22, "bars": 6,
-                                 "supported_directions": 3, "gravity [m/s^2]": [0.0, -9.81]}
+                                 "supports": ["1x", "2x", "2y"], "supported_directions": 3, "gravity [m/s^2]": [0.0, -9.81]}
     assert info["provenance"]["input_sha256"] == art.attrs["input_sha256"]
     datasets = {d["name"]: d for d in info["datasets"]}
     assert set(datasets) == set(art.data)

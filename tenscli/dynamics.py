@@ -259,9 +259,10 @@ class LinearController:
     Parameters
     ----------
     outputs : (n_y,) int
-        Flat 0-based indices ``node * dim + direction`` into p.
+        What y is: flat 0-based indices ``node * dim + direction`` into p, or with
+        ``measure="tendon_lengths"`` 0-based tendons, whose lengths L_t (Eq. 2.4) are measured.
     reference : PiecewiseLinear
-        r(t) at those coordinates [m] (:func:`tenscli.dynamics_kernels.piecewise_linear`).
+        r(t) of those coordinates or lengths [m] (:func:`tenscli.dynamics_kernels.piecewise_linear`).
     A, B, C, D : (S, n_c, n_c), (S, n_c, n_y), (S, n_u, n_c), (S, n_u, n_y)
         The controller per segment; a 2-D matrix is one segment.
     P : (n_t, n_u)
@@ -280,6 +281,8 @@ class LinearController:
         costs O(nnz + n_c (n_u + n_y)) instead of n_c^2 (7 x faster for the thesis's
         141-state controllers). Checked to reproduce A to 1e-9 of its largest entry.
         Default: ``A_o = A``, no ``B_o``, ``C_o``.
+    measure : "positions" or "tendon_lengths"
+        The kind of ``outputs`` (default positions).
     noise : PiecewiseLinear, optional
         Measurement noise n(t) on y [m] (n_y columns); default none. Its knots are
         integrator restarts, like the reference's (on the thesis closed loop, noise
@@ -297,6 +300,7 @@ class LinearController:
     x0: np.ndarray | None = None
     state_atol: float | np.ndarray | None = None
     observer: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    measure: str = "positions"
     noise: PiecewiseLinear | None = None
 
     def table(self, model: DynamicModel) -> kernels.ControllerTable:
@@ -316,8 +320,12 @@ class LinearController:
             raise ValueError(f"controller P: expected shape ({model.n_t}, n_u), got {P.shape}")
         if np.any(np.diff(switch) <= 0):
             raise ValueError("controller switch_times must increase strictly")
-        if np.any((outputs < 0) | (outputs >= model.n_nodes * model.dim)):
-            raise ValueError(f"controller outputs: flat indices into p must be in [0, {model.n_nodes * model.dim})")
+        lengths = self.measure == "tendon_lengths"
+        if self.measure not in ("positions", "tendon_lengths"):
+            raise ValueError(f"controller measure: 'positions' or 'tendon_lengths', got {self.measure!r}")
+        top, what = (model.n_t, "tendon indices") if lengths else (model.n_nodes * model.dim, "flat indices into p")
+        if np.any((outputs < 0) | (outputs >= top)):
+            raise ValueError(f"controller outputs: {what} must be in [0, {top})")
         if self.reference.values.shape[1] != n_y:
             raise ValueError(f"controller reference: {self.reference.values.shape[1]} columns for {n_y} outputs")
         if self.noise is not None and self.noise.values.shape[1] != n_y:
@@ -326,10 +334,12 @@ class LinearController:
         q_index = np.full(model.n_nodes * model.dim, -1, dtype=np.int64)
         q_index[model.free_index] = np.arange(model.n_q)
         c = kernels.kernel_array
+        where = np.full(n_y, -1, dtype=np.int64) if lengths else q_index[outputs]
         return kernels.ControllerTable(
             c(switch), kernels.sparse_rows(np.concatenate([A_o, B_o], axis=2)), kernels.sparse_rows(C_o),
             c(B.transpose(0, 2, 1)), c(C), c(D), c(C @ A), c(C @ B), kernels.sparse_rows(P[None]), n_u,
-            c(np.stack([outputs, q_index[outputs]]), np.int64),
+            kernels.MEASURE_TENDON_LENGTHS if lengths else kernels.MEASURE_POSITIONS,
+            c(np.stack([outputs, where]), np.int64),
             self.reference, kernels.no_table(n_y) if self.noise is None else self.noise)
 
     def _observer_split(self, A, B, C):

@@ -41,6 +41,10 @@ HOT = {"cache": True, "_nrt": False}
 #: A ``branch`` entry selecting the physical force law of Eq. (2.15) (instead of a fixed branch 1 or 0).
 PHYSICAL = -1.0
 
+#: What a controller in the loop measures: coordinates of p, or tendon lengths L_t (Eq. 2.4).
+MEASURE_POSITIONS = 0
+MEASURE_TENDON_LENGTHS = 1
+
 #: Rest-length table modes: interpolate L_t0 directly, or Eq. (3.21) on interpolated tendon vectors and forces.
 MODE_INTERPOLATE = 0
 MODE_EQ_3_21 = 1
@@ -127,10 +131,12 @@ class ControllerTable(NamedTuple):
     ``u' = C_c A_c x_c + C_c B_c e + D_c e'`` without x_c'. ``switch_times (S,)`` [s]:
     segment s applies from ``switch_times[s]`` (segment 0 also before it); ``P`` (one
     segment of :class:`SparseRows`, n_t rows over u) maps the controller output to
-    rest-length changes [m]; ``n_u`` the number of outputs;
-    ``outputs (2, n_y)`` the measured coordinates y: their flat indices into p, and their
-    positions in q (-1 where fixed); ``reference`` r(t) and ``noise`` n(t) (n_y columns,
-    or none) [m]: the controller reads ``e = y + n(t) - r(t)``. Zero sizes: no controller.
+    rest-length changes [m]; ``n_u`` the number of outputs; ``measure`` what y is:
+    :data:`MEASURE_POSITIONS`, with ``outputs (2, n_y)`` the measured coordinates' flat
+    indices into p and their positions in q (-1 where fixed), or
+    :data:`MEASURE_TENDON_LENGTHS`, with ``outputs[0]`` the measured tendons (0-based);
+    ``reference`` r(t) and ``noise`` n(t) (n_y columns, or none) [m]: the controller
+    reads ``e = y + n(t) - r(t)``. Zero sizes: no controller.
     """
 
     switch_times: np.ndarray
@@ -143,6 +149,7 @@ class ControllerTable(NamedTuple):
     CB: np.ndarray
     P: SparseRows
     n_u: int
+    measure: int
     outputs: np.ndarray
     reference: PiecewiseLinear
     noise: PiecewiseLinear
@@ -246,7 +253,7 @@ def no_controller(n_t: int) -> ControllerTable:
     """The empty controller (zero-size matrices): the rest lengths are the schedule's."""
     empty, none = sparse_rows(np.zeros((1, 0, 0))), np.zeros((1, 0, 0))
     return ControllerTable(np.zeros(1), empty, empty, none, none, none, none, none, sparse_rows(np.zeros((1, n_t, 0))),
-                           0, np.zeros((2, 0), dtype=np.int64), no_table(), no_table())
+                           0, MEASURE_POSITIONS, np.zeros((2, 0), dtype=np.int64), no_table(), no_table())
 
 
 # -- time tables -------------------------------------------------------------------------------
@@ -720,15 +727,23 @@ def _controller_into(m, controller, seg, t, ws, state_rates):
         for j in range(n_y):
             c[0, j] -= c[5, j]
             c[1, j] -= c[6, j]
-    fixed = m.nodal
-    for j in range(n_y):  # y: a free coordinate (its q index in outputs[1]) or a fixed one
-        k = outputs[1, j]
-        if k >= 0:
-            c[2, j] = x[k] - c[0, j]
-            c[3, j] = x[n_q + k] - c[1, j]
-        else:
-            c[2, j] = fixed[0, outputs[0, j]] - c[0, j]
-            c[3, j] = -c[1, j]
+    if controller.measure == MEASURE_TENDON_LENGTHS:
+        element_kinematics_into(m, x, ws)  # L, L' of every element into ws.lengths
+        lengths = ws.lengths
+        for j in range(n_y):
+            i = outputs[0, j]
+            c[2, j] = lengths[0, i] - c[0, j]
+            c[3, j] = lengths[1, i] - c[1, j]
+    else:
+        fixed = m.nodal
+        for j in range(n_y):  # y: a free coordinate (its q index in outputs[1]) or a fixed one
+            k = outputs[1, j]
+            if k >= 0:
+                c[2, j] = x[k] - c[0, j]
+                c[3, j] = x[n_q + k] - c[1, j]
+            else:
+                c[2, j] = fixed[0, outputs[0, j]] - c[0, j]
+                c[3, j] = -c[1, j]
     for j in range(n_c):
         xv[j] = x[2 * n_q + j]
     xc = xv[:n_c]

@@ -97,6 +97,16 @@ class ReferenceSchedule:
         flat = np.asarray(self.P, dtype=float).reshape(self.P.shape[0], -1)
         return piecewise_linear(self.times, flat if indices is None else flat[:, np.asarray(indices, dtype=int)])
 
+    def tendon_length_table(self) -> PiecewiseLinear:
+        """L_t,ref(t): the tendon lengths of p_ref at the operating points (Eq. 2.4), linear in between.
+
+        The reference of a controller that measures tendon lengths. Between points it
+        differs from the lengths of the interpolated p_ref by the second order of the
+        step (thesis plan: below 1e-9 m)."""
+        s = self.structure
+        D = self.P[:, s.tendons[:, 1]] - self.P[:, s.tendons[:, 0]]
+        return piecewise_linear(self.times, np.linalg.norm(D, axis=2))
+
     @cached_property
     def _reference(self) -> PiecewiseLinear:
         return self.reference_table()
@@ -344,7 +354,7 @@ def _optional_datasets(run: FeedforwardRun) -> dict:
         out["feedforward_rest_lengths"] = Dataset(run.feedforward_rest_lengths, "m", "the feedforward part L_t0,ff(t)")
         out["controller_states"] = Dataset(run.simulation.controller_states, "1", "controller states x_c (scaled)")
     if run.noise is not None:
-        out["measurement_noise"] = Dataset(run.noise, "m", "measurement noise n(t) on p_cont (the controller reads p_cont + n - p_ref)")
+        out["measurement_noise"] = Dataset(run.noise, "m", "measurement noise n(t) on the measured signals (p_cont or L_t: the controller reads y + n - y_ref)")
     if run.friction is not None:
         out["friction"] = Dataset(run.friction, "m", "actuator friction d(t): rest-length disturbance (rest_lengths include it)")
     d = min_element_distance(run)
@@ -411,6 +421,8 @@ class ControllerSchedule:
     points (the controller of the nearest point acts). ``observer`` (optional): the
     plant model each controller runs, ``A = A_o + B_o C - B C_o`` (synth's
     ``controller/observer_*``), through which the loop evaluates the controllers fast.
+    ``measurement``: ``positions`` (the controllers read p_ref - p_cont) or
+    ``tendon_lengths`` (L_t,ref - L_t of every tendon).
     """
 
     A: np.ndarray
@@ -419,6 +431,12 @@ class ControllerSchedule:
     D: np.ndarray
     tendons: np.ndarray
     observer: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    measurement: str = "positions"
+
+    @property
+    def n_measured(self) -> int:
+        """The number of measured signals (columns of a measurement noise table)."""
+        return self.B.shape[2]
 
     def linear_controller(self, schedule: ReferenceSchedule) -> LinearController:
         """The :class:`tenscli.dynamics.LinearController` for a run over ``schedule``'s operating points.
@@ -437,9 +455,12 @@ class ControllerSchedule:
         gain = np.abs(self.C).max(axis=(0, 1))
         atol = np.minimum(CONTROLLER_OUTPUT_ATOL / np.maximum(gain, 1e-300), 1.0)
         switch = np.concatenate([[0.0], 0.5 * (times[1:] + times[:-1])])
-        return LinearController(outputs=s.controlled, reference=schedule.reference_table(s.controlled),
-                                A=self.A, B=-self.B, C=self.C, D=-self.D, P=P, switch_times=switch, state_atol=atol,
-                                observer=self.observer)
+        if self.measurement == "tendon_lengths":
+            outputs, reference = np.arange(s.n_tendons), schedule.tendon_length_table()
+        else:
+            outputs, reference = s.controlled, schedule.reference_table(s.controlled)
+        return LinearController(outputs=outputs, reference=reference, A=self.A, B=-self.B, C=self.C, D=-self.D, P=P,
+                                switch_times=switch, state_atol=atol, observer=self.observer, measure=self.measurement)
 
 
 def controller_schedule(artifact, structure_json: str, n_points: int) -> ControllerSchedule:
@@ -448,9 +469,10 @@ def controller_schedule(artifact, structure_json: str, n_points: int) -> Control
     from tenscli.errors import ArtifactError
 
     d = artifact.data
-    if str(artifact.attrs.get("configuration")) != "one_dof" or str(artifact.attrs.get("measurement")) != "positions":
-        raise ArtifactError(f"{artifact.path}: simulate runs the one_dof controller on positions (Section 5.3.1's choice); "
-                            f"this one is {artifact.attrs.get('configuration')} on {artifact.attrs.get('measurement')}")
+    measurement = str(artifact.attrs.get("measurement"))
+    if str(artifact.attrs.get("configuration")) != "one_dof":
+        raise ArtifactError(f"{artifact.path}: simulate runs one_dof controllers (on positions, Section 5.3.1's choice, "
+                            f"or on tendon lengths); this one is {artifact.attrs.get('configuration')}")
     if d["controller/A"].shape[0] != n_points:
         raise ArtifactError(f"{artifact.path}: {d['controller/A'].shape[0]} controllers, but the plan has {n_points} "
                             "operating points; synthesise from this plan's linear models")
@@ -459,7 +481,7 @@ def controller_schedule(artifact, structure_json: str, n_points: int) -> Control
     tendons = np.array([int(str(n).removeprefix("L0_t")) - 1 for n in d["controller/output_names"]])
     observer = tuple(d[f"controller/observer_{m}"] for m in "ABC") if "controller/observer_A" in d else None
     return ControllerSchedule(d["controller/A"], d["controller/B"], d["controller/C"], d["controller/D"], tendons,
-                              observer)
+                              observer, measurement)
 
 
 def _nodal_item(structure: Structure, text: str, option: str) -> tuple[int, int, str]:

@@ -162,3 +162,73 @@ def test_simulate_noise_and_friction_options(thesis_plan, thesis_controllers, tm
     assert len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.h5").exists()
     bad = run_cli("simulate", thesis_plan, "-o", tmp_path / "x.h5", "--friction", "big")
     assert bad.returncode == 2 and "--friction" in bad.stderr and not (tmp_path / "x.h5").exists()
+
+
+# -- a controller measuring tendon lengths ---------------------------------------------------------------
+
+
+def test_tendon_length_measurement_against_an_independent_closed_loop():
+    # cross2d, a first-order controller from tendon 2's length L_t (Eq. 2.4, and its rate) to tendon 1's
+    # rest length, tracking a 3 um ramp of that length; written out independently with numpy lengths and
+    # scipy's DOP853 at rtol 1e-12. Measured: positions agree to 3.6e-14 m (the motion is 1.9e-6 m on
+    # coordinates of 0.5 m: rounding), and the controller state within 1e-8 of its range.
+    from scipy.integrate import solve_ivp
+
+    s = load("cross2d")
+    model = DynamicModel(s)
+    eq = equilibrium_state(model)
+    a, b = s.tendons[1]
+    L_ref0 = float(np.linalg.norm(s.nodes[b] - s.nodes[a]))
+    reference = piecewise_linear([0.0, 0.02], [[L_ref0], [L_ref0 + 3e-6]])
+    P = np.zeros((model.n_t, 1))
+    P[0, 0] = 1.0
+    ctl = LinearController(outputs=np.array([1]), reference=reference, A=np.array([[-200.0]]), B=np.array([[200.0]]),
+                           C=np.array([[0.5]]), D=np.array([[0.3]]), P=P, measure="tendon_lengths")
+    scale = 1e-14 * np.max(model.bar_lengths)
+    atol = np.concatenate([np.full(model.n_q, scale), np.full(model.n_q, scale * model.characteristic_frequency)])
+    sim = simulate(model, t_end=0.04, rest_lengths=eq.rest_lengths, x0=eq.x0, controller=ctl, rtol=1e-12, atol=atol)
+    assert not sim.transitions
+    n = model.n_q
+
+    def rhs(t, x, r0, slope):
+        """The loop with the reference r = r0 + slope t on this piece."""
+        q, qd, xc = x[:n], x[n:2 * n], x[2 * n:]
+        p, v = model.positions(q), model.velocities(qd)
+        d, dv = p[b] - p[a], v[b] - v[a]
+        L = np.linalg.norm(d)
+        e, e_dot = L - (r0 + slope * t), d @ dv / L - slope
+        xc_dot = -200.0 * xc + 200.0 * e
+        u, u_dot = 0.5 * xc[0] + 0.3 * e, 0.5 * xc_dot[0] + 0.3 * e_dot
+        L0, L0_dot = eq.rest_lengths.copy(), np.zeros(model.n_t)
+        L0[0] += u
+        L0_dot[0] = u_dot
+        acc = model.accelerations(q, qd, rest_lengths=L0, rest_length_rates=L0_dot)
+        return np.concatenate([qd, acc.qdd, xc_dot])
+
+    ref_atol = np.concatenate([atol, [1e-14]])
+    kw = dict(method="DOP853", rtol=1e-12, atol=ref_atol, dense_output=True)
+    first = solve_ivp(rhs, (0.0, 0.02), np.concatenate([eq.x0, [0.0]]), args=(L_ref0, 3e-6 / 0.02), **kw)
+    second = solve_ivp(rhs, (0.02, 0.04), first.sol(0.02), args=(L_ref0 + 3e-6, 0.0), **kw)  # then held
+    X = np.array([first.sol(t) if t <= 0.02 else second.sol(t) for t in sim.time])
+    P_ref = model.positions(X[:, :n])
+    motion = np.max(np.abs(P_ref - P_ref[0]))
+    assert motion > 1e-7
+    assert np.max(np.abs(sim.positions - P_ref)) <= 2e-13
+    np.testing.assert_allclose(sim.controller_states[:, 0], X[:, -1], rtol=0, atol=1e-8 * np.ptp(X[:, -1]))
+
+
+def test_the_thesis_loop_on_tendon_lengths(thesis_plan, thesis_linear, tmp_path):
+    # structures/synth/thesis2d_lengths.yaml: the one_dof H2 controller on all 22 tendon lengths. In the
+    # nonlinear run it tracks the shape as well (the lengths fix it): over 0.3 s of the thesis shape change,
+    # measured RMS error in p_cont 2.8e-6 m feedforward, 1.4e-7 m with this loop (20 x), no slack.
+    ctrl = tmp_path / "ctrl_lengths.h5"
+    r = run_cli("synth", thesis_linear, "structures/synth/thesis2d_lengths.yaml", "-o", ctrl, "-q", "--workers", "2", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["all_stable"]
+    runs = {}
+    for name, extra in (("ff", []), ("fb", ["--controller", ctrl])):
+        r = run_cli("simulate", thesis_plan, "--t-end", "0.3", "--json", "-q", *extra)
+        assert r.returncode == 0, r.stderr
+        runs[name] = json.loads(r.stdout)
+    assert runs["fb"]["rms_error [m]"] < runs["ff"]["rms_error [m]"] / 10
+    assert runs["fb"]["slack_events"] == [] and runs["fb"]["feedback"]["max_correction [m]"] > 0

@@ -19,11 +19,22 @@ import typer
 from tenscli import __version__
 from tenscli.errors import EXIT_INFEASIBLE, EXIT_LIMIT_VIOLATED, TenscliError
 
-EXIT_CODES_HELP = "Exit codes: 0 ok, 2 bad input, 3 infeasible, 4 a limit violated, 1 internal error."
+EXIT_CODES_HELP = ("Exit codes: 0 ok, 2 bad input, 3 infeasible, 4 a limit violated, 5 a simulation failed, "
+                   "1 internal error.")
+
+EXAMPLES_HELP = """The pipeline on the thesis example (make example runs it, into build/thesis2d/):
+
+\b
+  tenscli statics structures/thesis2d.yaml -o statics.h5
+  tenscli plan statics.h5 -o plan.h5
+  tenscli linearize plan.h5 -o lin.h5 --workers 2
+  tenscli synth lin.h5 -o ctrl.h5 --workers 2
+  tenscli simulate plan.h5 --controller ctrl.h5 -o sim.h5
+  tenscli plot sim.h5 -o figures"""
 
 app = typer.Typer(
     name="tenscli",
-    help="Design and control shape changes of Class 1 tensegrity structures.\n\n" + EXIT_CODES_HELP,
+    help="Design and control shape changes of Class 1 tensegrity structures.\n\n" + EXAMPLES_HELP + "\n\n" + EXIT_CODES_HELP,
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -213,7 +224,7 @@ def simulate(
                                          "interpolate: interpolate L_t0,ref directly."),
     perturb: list[str] = typer.Option([], "--perturb", help="Initial displacement NODEDIR=METRES, e.g. 5y=1e-4 (repeatable); projected onto the bar lengths."),
     disturbance: list[str] = typer.Option([], "--disturbance", help="Force pulse NODEDIR=NEWTON@T0:T1, e.g. 11y=-20@0.5:0.51 (repeatable; 0.1 ms ramps)."),
-    noise: Optional[str] = typer.Option(None, "--noise", help="Measurement noise on p_cont, RMS[@BANDWIDTH]: metres RMS, white up to BANDWIDTH Hz (default 1000); needs --controller."),
+    noise: Optional[str] = typer.Option(None, "--noise", help="Measurement noise on what the controller measures (p_cont or L_t), RMS[@BANDWIDTH]: metres RMS, white up to BANDWIDTH Hz (default 1000); needs --controller."),
     friction: Optional[str] = typer.Option(None, "--friction", help="Actuator friction on the rest lengths, RMS[@CORNER]: metres RMS, low-pass below CORNER Hz (default 10)."),
     seed: int = typer.Option(0, "--seed", help="Seed of --noise and --friction (same seed, same run)."),
     sample_rate: float = typer.Option(10_000.0, "--sample-rate", min=1.0, help="Output samples per second [Hz]."),
@@ -223,8 +234,10 @@ def simulate(
     """Nonlinear simulation of a planned shape change: feedforward (Section 5.2.2), with --controller feedback (5.3.3).
 
     Example: tenscli simulate build/plan.h5 -o build/sim.h5 --t-traj 1 --t-end 1.5
+
     Example: tenscli simulate build/plan.h5 --controller build/ctrl.h5 --timing smooth -o build/sim_fb.h5
-    Example: tenscli simulate build/plan.h5 --controller build/ctrl.h5 --noise 1e-6 --friction 1e-6@5 --seed 7 -o sim.h5
+
+    Example: tenscli simulate build/plan.h5 --controller build/ctrl.h5 --noise 1e-7 --friction 1e-6@5 --seed 7 -o sim.h5
     """
     from tenscli.artifacts import Provenance, read_artifact, write_artifact
     from tenscli.errors import ArtifactError
@@ -254,7 +267,7 @@ def simulate(
     loads = disturbance_loads(structure, disturbance, t_end) if disturbance else None
     if noise is not None and schedule is None:
         raise ArtifactError("--noise: measurement noise enters through the controller; give --controller too")
-    noise_table = None if noise is None else measurement_noise(structure.controlled.size, *parse_signal_option(noise, "--noise", 1000.0), t_end, seed)
+    noise_table = None if noise is None else measurement_noise(schedule.n_measured, *parse_signal_option(noise, "--noise", 1000.0), t_end, seed)
     friction_table = None if friction is None else actuator_friction(structure.n_tendons, *parse_signal_option(friction, "--friction", 10.0), t_end, seed)
     show = _progress(quiet)
     progress = None if show is None else lambda t: show("simulated time [ms]", round(t * 1e3), round(t_end * 1e3))

@@ -139,7 +139,7 @@ class FeedforwardRun:
     controlled: np.ndarray  # flat indices
     feedforward_rest_lengths: np.ndarray | None = None  # (n_s, n_t) [m], with a controller in the loop
     timing: str = LINEAR
-    noise: np.ndarray | None = None  # (n_s, n_cont) [m], measurement noise at the samples
+    noise: np.ndarray | None = None  # (n_s, n_y) [m], measurement noise on the measured signals at the samples
     friction: np.ndarray | None = None  # (n_s, n_t) [m], rest-length disturbance at the samples
 
     @property

@@ -473,3 +473,37 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
     for k in range(n):
         z0[k] = z[k]
     return OK, t
+
+
+def _drop_stale_cache() -> None:
+    """Delete this module's numba cache when :mod:`tenscli.dynamics_kernels` has changed since it was written.
+
+    numba keys a cached function to its own source file only, but the functions here
+    compile the kernels of ``dynamics_kernels`` into themselves: after an edit of that
+    file (an editable install, a checkout) numba would load a stale ``integrate``. A
+    stamp with the SHA-256 of that file beside the cache decides. (A reinstall rewrites
+    both files, which numba's own check catches.)
+    """
+    import hashlib
+    from pathlib import Path
+
+    from tenscli import dynamics_kernels
+
+    cache = getattr(integrate, "_cache", None)
+    directory = getattr(cache, "_cache_path", None)
+    if directory is None:
+        return
+    directory = Path(directory)
+    digest = hashlib.sha256(Path(dynamics_kernels.__file__).read_bytes()).hexdigest()
+    stamp = directory / "dop853.kernels.sha256"
+    try:
+        if stamp.is_file() and stamp.read_text() == digest:
+            return
+        for stale in directory.glob("dop853.*.nb[ic]"):
+            stale.unlink(missing_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # a read-only or shared cache: numba's own rules apply
+        pass
+
+
+_drop_stale_cache()

@@ -262,7 +262,9 @@ class LinearController:
         What y is: flat 0-based indices ``node * dim + direction`` into p, or with
         ``measure="tendon_lengths"`` 0-based tendons, whose lengths L_t (Eq. 2.4) are measured.
     reference : PiecewiseLinear
-        r(t) of those coordinates or lengths [m] (:func:`tenscli.dynamics_kernels.piecewise_linear`).
+        r(t) of those coordinates [m] (:func:`tenscli.dynamics_kernels.piecewise_linear`);
+        for tendon lengths the reference tendon vectors (n_y * dim columns, linear in t),
+        whose lengths and their rates are r and r'.
     A, B, C, D : (S, n_c, n_c), (S, n_c, n_y), (S, n_u, n_c), (S, n_u, n_y)
         The controller per segment; a 2-D matrix is one segment.
     P : (n_t, n_u)
@@ -326,8 +328,10 @@ class LinearController:
         top, what = (model.n_t, "tendon indices") if lengths else (model.n_nodes * model.dim, "flat indices into p")
         if np.any((outputs < 0) | (outputs >= top)):
             raise ValueError(f"controller outputs: {what} must be in [0, {top})")
-        if self.reference.values.shape[1] != n_y:
-            raise ValueError(f"controller reference: {self.reference.values.shape[1]} columns for {n_y} outputs")
+        columns = n_y * model.dim if lengths else n_y
+        if self.reference.values.shape[1] != columns:
+            raise ValueError(f"controller reference: {self.reference.values.shape[1]} columns for {n_y} outputs "
+                             f"(expected {columns})")
         if self.noise is not None and self.noise.values.shape[1] != n_y:
             raise ValueError(f"controller noise: {self.noise.values.shape[1]} columns for {n_y} outputs")
         A_o, B_o, C_o = self._observer_split(A, B, C)

@@ -135,8 +135,9 @@ class ControllerTable(NamedTuple):
     :data:`MEASURE_POSITIONS`, with ``outputs (2, n_y)`` the measured coordinates' flat
     indices into p and their positions in q (-1 where fixed), or
     :data:`MEASURE_TENDON_LENGTHS`, with ``outputs[0]`` the measured tendons (0-based);
-    ``reference`` r(t) and ``noise`` n(t) (n_y columns, or none) [m]: the controller
-    reads ``e = y + n(t) - r(t)``. Zero sizes: no controller.
+    ``reference`` r(t) (n_y columns; for tendon lengths the reference tendon vectors,
+    n_y * dim columns, whose lengths are r) and ``noise`` n(t) (n_y columns, or none) [m]:
+    the controller reads ``e = y + n(t) - r(t)``. Zero sizes: no controller.
     """
 
     switch_times: np.ndarray
@@ -710,6 +711,25 @@ def _dot(a, b):
 
 
 @numba.njit(**HOT)
+def _vector_lengths_into(table, dim, t, out):
+    """Lengths |d| and rates d . d' / |d| of the linearly interpolated vectors d (``dim`` columns each) into ``out[0:2]``."""
+    k, tau, moving = segment(table.times, t)
+    values, slopes = table.values, table.slopes
+    for j in range(values.shape[1] // dim):
+        dd = 0.0
+        d_rate = 0.0
+        for r in range(dim):
+            col = j * dim + r
+            rate = slopes[k, col] if moving else 0.0
+            d = values[k, col] + tau * rate
+            dd += d * d
+            d_rate += d * rate
+        L = np.sqrt(dd)
+        out[0, j] = L
+        out[1, j] = d_rate / L
+
+
+@numba.njit(**HOT)
 def _controller_into(m, controller, seg, t, ws, state_rates):
     """The controller terms of :func:`commanded_rest_lengths_into`: ``P u``, ``P u'`` added to ``ws.tendons[0:2]``.
 
@@ -721,7 +741,10 @@ def _controller_into(m, controller, seg, t, ws, state_rates):
     outputs = controller.outputs
     n_y, n_c, n_u = outputs.shape[1], xc_dot.size, controller.n_u
     ref, noise = controller.reference, controller.noise
-    piecewise_linear_into(ref.times, ref.values, ref.slopes, t, c, 0)  # c: r, r', e, e', w, n, n'
+    if controller.measure == MEASURE_TENDON_LENGTHS:  # c: r, r', e, e', w, n, n'
+        _vector_lengths_into(ref, m.dim, t, c)
+    else:
+        piecewise_linear_into(ref.times, ref.values, ref.slopes, t, c, 0)
     if noise.values.shape[1] > 0:
         piecewise_linear_into(noise.times, noise.values, noise.slopes, t, c, 5)
         for j in range(n_y):

@@ -97,15 +97,17 @@ class ReferenceSchedule:
         flat = np.asarray(self.P, dtype=float).reshape(self.P.shape[0], -1)
         return piecewise_linear(self.times, flat if indices is None else flat[:, np.asarray(indices, dtype=int)])
 
-    def tendon_length_table(self) -> PiecewiseLinear:
-        """L_t,ref(t): the tendon lengths of p_ref at the operating points (Eq. 2.4), linear in between.
+    def tendon_vector_table(self) -> PiecewiseLinear:
+        """The tendon vectors d = p_b - p_a of p_ref(t), flat (n_t * dim columns): linear in t, as p_ref.
 
-        The reference of a controller that measures tendon lengths. Between points it
-        differs from the lengths of the interpolated p_ref by the second order of the
-        step (thesis plan: below 1e-9 m)."""
+        The reference of a controller that measures tendon lengths is their length,
+        ``L_t(p_ref(t)) = |d(t)|`` (Eq. 2.4), which the compiled loop evaluates; interpolating
+        the lengths at the operating points instead would be off by up to 1.5e-6 m between
+        the thesis plan's points (the tendons turn), ten times the loop's RMS error.
+        """
         s = self.structure
         D = self.P[:, s.tendons[:, 1]] - self.P[:, s.tendons[:, 0]]
-        return piecewise_linear(self.times, np.linalg.norm(D, axis=2))
+        return piecewise_linear(self.times, D.reshape(D.shape[0], -1))
 
     @cached_property
     def _reference(self) -> PiecewiseLinear:
@@ -186,8 +188,8 @@ def run_feedforward(
     ``linear``, the thesis's constant pace with its abrupt stop at T_traj, or ``smooth``,
     a minimum-jerk time law that starts and stops at rest, Section 5.3.3's
     recommendation). ``perturbation`` (n_nodes, dim) [m] displaces the initial shape
-    (projected onto the bar-length constraints), at rest. ``noise`` n(t) on the measured
-    p_cont (needs a controller) and ``friction`` d(t) on the rest lengths are tables as
+    (projected onto the bar-length constraints), at rest. ``noise`` n(t) on what the
+    controller measures (needs a controller) and ``friction`` d(t) on the rest lengths are tables as
     :func:`measurement_noise` and :func:`actuator_friction` make them. ``progress``
     receives the simulated time reached (see :func:`tenscli.dynamics.simulate`).
     """
@@ -456,7 +458,7 @@ class ControllerSchedule:
         atol = np.minimum(CONTROLLER_OUTPUT_ATOL / np.maximum(gain, 1e-300), 1.0)
         switch = np.concatenate([[0.0], 0.5 * (times[1:] + times[:-1])])
         if self.measurement == "tendon_lengths":
-            outputs, reference = np.arange(s.n_tendons), schedule.tendon_length_table()
+            outputs, reference = np.arange(s.n_tendons), schedule.tendon_vector_table()
         else:
             outputs, reference = s.controlled, schedule.reference_table(s.controlled)
         return LinearController(outputs=outputs, reference=reference, A=self.A, B=-self.B, C=self.C, D=-self.D, P=P,

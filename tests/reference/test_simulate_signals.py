@@ -171,15 +171,17 @@ def test_tendon_length_measurement_against_an_independent_closed_loop():
     # cross2d, a first-order controller from tendon 2's length L_t (Eq. 2.4, and its rate) to tendon 1's
     # rest length, tracking a 3 um ramp of that length; written out independently with numpy lengths and
     # scipy's DOP853 at rtol 1e-12. Measured: positions agree to 3.6e-14 m (the motion is 1.9e-6 m on
-    # coordinates of 0.5 m: rounding), and the controller state within 1e-8 of its range.
+    # coordinates of 0.5 m: rounding), and the controller state to 5e-10 of its range.
     from scipy.integrate import solve_ivp
 
     s = load("cross2d")
     model = DynamicModel(s)
     eq = equilibrium_state(model)
     a, b = s.tendons[1]
-    L_ref0 = float(np.linalg.norm(s.nodes[b] - s.nodes[a]))
-    reference = piecewise_linear([0.0, 0.02], [[L_ref0], [L_ref0 + 3e-6]])
+    d0 = s.nodes[b] - s.nodes[a]
+    L_ref0 = float(np.linalg.norm(d0))
+    # the reference is given as tendon vectors; stretching d0 along itself makes |d(t)| the 3 um ramp
+    reference = piecewise_linear([0.0, 0.02], [d0, d0 * (1 + 3e-6 / L_ref0)])
     P = np.zeros((model.n_t, 1))
     P[0, 0] = 1.0
     ctl = LinearController(outputs=np.array([1]), reference=reference, A=np.array([[-200.0]]), B=np.array([[200.0]]),
@@ -220,7 +222,7 @@ def test_tendon_length_measurement_against_an_independent_closed_loop():
 def test_the_thesis_loop_on_tendon_lengths(thesis_plan, thesis_linear, tmp_path):
     # structures/synth/thesis2d_lengths.yaml: the one_dof H2 controller on all 22 tendon lengths. In the
     # nonlinear run it tracks the shape as well (the lengths fix it): over 0.3 s of the thesis shape change,
-    # measured RMS error in p_cont 2.8e-6 m feedforward, 1.4e-7 m with this loop (20 x), no slack.
+    # measured RMS error in p_cont 2.8e-6 m feedforward, 1.5e-7 m with this loop (18 x), no slack.
     ctrl = tmp_path / "ctrl_lengths.h5"
     r = run_cli("synth", thesis_linear, "structures/synth/thesis2d_lengths.yaml", "-o", ctrl, "-q", "--workers", "2", "--json")
     assert r.returncode == 0, r.stderr

@@ -423,8 +423,9 @@ class ControllerSchedule:
     points (the controller of the nearest point acts). ``observer`` (optional): the
     plant model each controller runs, ``A = A_o + B_o C - B C_o`` (synth's
     ``controller/observer_*``), through which the loop evaluates the controllers fast.
-    ``measurement``: ``positions`` (the controllers read p_ref - p_cont) or
-    ``tendon_lengths`` (L_t,ref - L_t of every tendon).
+    ``measurement``: ``positions`` (p_cont) or ``tendon_lengths`` (L_t of every tendon);
+    ``B``, ``D`` act on ``sign * (y - y_ref)``: sign -1 for one_dof controllers (they read
+    ``y_ref - y``), +1 for the measurement block of two_dof ones (see :func:`controller_schedule`).
     """
 
     A: np.ndarray
@@ -434,6 +435,7 @@ class ControllerSchedule:
     tendons: np.ndarray
     observer: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     measurement: str = "positions"
+    sign: float = -1.0
 
     @property
     def n_measured(self) -> int:
@@ -443,8 +445,8 @@ class ControllerSchedule:
     def linear_controller(self, schedule: ReferenceSchedule) -> LinearController:
         """The :class:`tenscli.dynamics.LinearController` for a run over ``schedule``'s operating points.
 
-        The loop measures ``y = p_cont`` against ``r = p_ref(t)`` there, so ``B, D`` enter with a
-        minus sign (``y - r``). The controller states' absolute tolerance is
+        The loop measures y (p_cont or L_t) against its reference r(t) and feeds
+        ``sign * (y - r)``. The controller states' absolute tolerance is
         :data:`CONTROLLER_OUTPUT_ATOL` divided by each state's largest gain to a rest length
         (a state that reaches no rest length needs no accuracy).
         """
@@ -461,29 +463,46 @@ class ControllerSchedule:
             outputs, reference = np.arange(s.n_tendons), schedule.tendon_vector_table()
         else:
             outputs, reference = s.controlled, schedule.reference_table(s.controlled)
-        return LinearController(outputs=outputs, reference=reference, A=self.A, B=-self.B, C=self.C, D=-self.D, P=P,
+        return LinearController(outputs=outputs, reference=reference, A=self.A, B=self.sign * self.B, C=self.C,
+                                D=self.sign * self.D, P=P,
                                 switch_times=switch, state_atol=atol, observer=self.observer, measure=self.measurement)
 
 
 def controller_schedule(artifact, structure_json: str, n_points: int) -> ControllerSchedule:
     """The controllers of a ``synth`` artifact for a plan of ``n_points`` operating points on the structure
-    ``structure_json`` (the plan artifact's); checked."""
+    ``structure_json`` (the plan artifact's); checked.
+
+    A one_dof controller reads ``y_ref - y``. A two_dof controller reads the references
+    (p_ref, F_t,ref) and the measurement separately, each as a deviation from the
+    operating point, which would jump at every switch. Here the nonlinear feedforward
+    already realises the reference trajectory, so the loop feeds deviations from that
+    trajectory instead: zero references and the measurement ``y - y_ref(t)``. Only the
+    measurement block of B and D is kept, and the reference blocks' part of the observer
+    split is folded into its A (``A = A_o + B_o C - B C_o`` over all inputs).
+    """
     from tenscli.errors import ArtifactError
 
     d = artifact.data
     measurement = str(artifact.attrs.get("measurement"))
-    if str(artifact.attrs.get("configuration")) != "one_dof":
-        raise ArtifactError(f"{artifact.path}: simulate runs one_dof controllers (on positions, Section 5.3.1's choice, "
-                            f"or on tendon lengths); this one is {artifact.attrs.get('configuration')}")
+    configuration = str(artifact.attrs.get("configuration"))
+    if configuration not in ("one_dof", "two_dof"):
+        raise ArtifactError(f"{artifact.path}: unknown controller configuration {configuration!r}")
     if d["controller/A"].shape[0] != n_points:
         raise ArtifactError(f"{artifact.path}: {d['controller/A'].shape[0]} controllers, but the plan has {n_points} "
                             "operating points; synthesise from this plan's linear models")
     if artifact.structure_json != structure_json:
         raise ArtifactError(f"{artifact.path}: designed for a different structure than the plan's")
     tendons = np.array([int(str(n).removeprefix("L0_t")) - 1 for n in d["controller/output_names"]])
+    A, B, C, D = (d[f"controller/{m}"] for m in "ABCD")
     observer = tuple(d[f"controller/observer_{m}"] for m in "ABC") if "controller/observer_A" in d else None
-    return ControllerSchedule(d["controller/A"], d["controller/B"], d["controller/C"], d["controller/D"], tendons,
-                              observer, measurement)
+    if configuration == "one_dof":
+        return ControllerSchedule(A, B, C, D, tendons, observer, measurement, -1.0)
+    names = [str(n) for n in d["controller/input_names"]]
+    m = np.array([not n.endswith("_ref") for n in names])  # the measurement block
+    if observer is not None:
+        A_o, B_o, C_o = observer
+        observer = (A_o - B[:, :, ~m] @ C_o[:, ~m], B_o, -C_o[:, m])
+    return ControllerSchedule(A, B[:, :, m], C, D[:, :, m], tendons, observer, measurement, 1.0)
 
 
 def _nodal_item(structure: Structure, text: str, option: str) -> tuple[int, int, str]:

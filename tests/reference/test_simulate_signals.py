@@ -219,12 +219,16 @@ def test_tendon_length_measurement_against_an_independent_closed_loop():
     np.testing.assert_allclose(sim.controller_states[:, 0], X[:, -1], rtol=0, atol=1e-8 * np.ptp(X[:, -1]))
 
 
-def test_the_thesis_loop_on_tendon_lengths(thesis_plan, thesis_linear, tmp_path):
-    # structures/synth/thesis2d_lengths.yaml: the one_dof H2 controller on all 22 tendon lengths. In the
-    # nonlinear run it tracks the shape as well (the lengths fix it): over 0.3 s of the thesis shape change,
-    # measured RMS error in p_cont 2.8e-6 m feedforward, 1.5e-7 m with this loop (18 x), no slack.
-    ctrl = tmp_path / "ctrl_lengths.h5"
-    r = run_cli("synth", thesis_linear, "structures/synth/thesis2d_lengths.yaml", "-o", ctrl, "-q", "--workers", "2", "--json")
+@pytest.mark.parametrize("synth_file", ["thesis2d_lengths.yaml", "thesis2d_two_dof.yaml"])
+def test_the_thesis_loop_with_the_other_controllers(thesis_plan, thesis_linear, tmp_path, synth_file):
+    # The one_dof H2 controller on all 22 tendon lengths (structures/synth/thesis2d_lengths.yaml), and the
+    # two_dof one on p_cont (thesis2d_two_dof.yaml; zero reference inputs, measurement p_cont - p_ref, its
+    # observer split with the reference blocks folded in, checked against A when the loop is built).
+    # Over 0.3 s of the thesis shape change, measured RMS error in p_cont: feedforward 2.8e-6 m; the
+    # length loop 1.5e-7 m (18 x less), the two_dof loop 4.7e-8 m (59 x; the one_dof position loop:
+    # 6.8e-8 m); no slack in either.
+    ctrl = tmp_path / "ctrl.h5"
+    r = run_cli("synth", thesis_linear, f"structures/synth/{synth_file}", "-o", ctrl, "-q", "--workers", "2", "--json")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["all_stable"]
     runs = {}

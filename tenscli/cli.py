@@ -226,7 +226,7 @@ def simulate(
     disturbance: list[str] = typer.Option([], "--disturbance", help="Force pulse NODEDIR=NEWTON@T0:T1, e.g. 11y=-20@0.5:0.51 (repeatable; 0.1 ms ramps)."),
     noise: Optional[str] = typer.Option(None, "--noise", help="Measurement noise on what the controller measures (p_cont or L_t), RMS[@BANDWIDTH]: metres RMS, white up to BANDWIDTH Hz (default 1000); needs --controller."),
     friction: Optional[str] = typer.Option(None, "--friction", help="Actuator friction on the rest lengths, RMS[@CORNER]: metres RMS, low-pass below CORNER Hz (default 10)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of --noise and --friction (same seed, same run)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of --noise and --friction (same seed, same run)."),
     sample_rate: float = typer.Option(10_000.0, "--sample-rate", min=1.0, help="Output samples per second [Hz]."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress or warnings on stderr."),
@@ -270,7 +270,8 @@ def simulate(
     noise_table = None if noise is None else measurement_noise(schedule.n_measured, *parse_signal_option(noise, "--noise", 1000.0), t_end, seed)
     friction_table = None if friction is None else actuator_friction(structure.n_tendons, *parse_signal_option(friction, "--friction", 10.0), t_end, seed)
     show = _progress(quiet)
-    progress = None if show is None else lambda t: show("simulated time [ms]", round(t * 1e3), round(t_end * 1e3))
+    n_ms = round(t_end * 1e3)  # the display ends (n/n and a newline) at t_end only
+    progress = None if show is None else lambda t: show("simulated time [ms]", n_ms if t >= t_end else min(round(t * 1e3), n_ms - 1), n_ms)
     run = run_feedforward(structure, p_ref=P, tendon_forces=art.data["plan/tendon_forces"],
                           rest_lengths=art.data["plan/rest_lengths"], t_traj=t_traj, t_end=t_end, mode=feedforward,
                           sample_rate=sample_rate, controller=schedule, timing=timing, perturbation=perturbation, loads=loads,

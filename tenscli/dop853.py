@@ -482,7 +482,9 @@ def _drop_stale_cache() -> None:
     compile the kernels of ``dynamics_kernels`` into themselves: after an edit of that
     file (an editable install, a checkout) numba would load a stale ``integrate``. A
     stamp with the SHA-256 of that file beside the cache decides. (A reinstall rewrites
-    both files, which numba's own check catches.)
+    both files, which numba's own check catches.) One race remains: a process that
+    imported the old kernels and compiles after the edit (and after another process
+    stamped it) saves a stale cache under a fresh stamp; deleting ``__pycache__`` clears it.
     """
     import hashlib
     from pathlib import Path
@@ -501,6 +503,7 @@ def _drop_stale_cache() -> None:
             return
         for stale in directory.glob("dop853.*.nb[ic]"):
             stale.unlink(missing_ok=True)
+        directory.mkdir(parents=True, exist_ok=True)  # a fresh __pycache__ does not exist yet
         stamp.write_text(digest)
     except OSError:  # a read-only or shared cache: numba's own rules apply
         pass

@@ -569,15 +569,17 @@ def _gaussian_knots(rng: np.random.Generator, t_end: float, rate: float, columns
 def measurement_noise(columns: int, rms: float, bandwidth: float, t_end: float, seed: int) -> PiecewiseLinear:
     """Seeded white measurement noise [m] on ``columns`` measured coordinates, up to ``bandwidth`` [Hz].
 
-    Independent normal values of standard deviation ``rms`` at knots ``2 * bandwidth``
-    per second (the Nyquist rate of the band), linear in between; the same ``seed``
-    gives the same noise. The integrator restarts at every knot. (The synth design
-    weights noise by a high-pass filter, Section 4.2.2; in simulation it is white up
-    to the bandwidth.)
+    Independent normal values at knots ``2 * bandwidth`` per second (the Nyquist rate of
+    the band), linear in between; the same ``seed`` gives the same noise. Linear
+    interpolation between independent values of variance s^2 averages to (2/3) s^2 over
+    time, so the knots have standard deviation ``sqrt(3/2) rms``: the signal's RMS over
+    time is ``rms``. The integrator restarts at every knot. (The synth design weights
+    noise by a high-pass filter, Section 4.2.2; in simulation it is white up to the
+    bandwidth.)
     """
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[0])
     times, values = _gaussian_knots(rng, t_end, 2.0 * bandwidth, columns)
-    return piecewise_linear(times, rms * values)
+    return piecewise_linear(times, np.sqrt(1.5) * rms * values)
 
 
 def actuator_friction(n_t: int, rms: float, corner: float, t_end: float, seed: int) -> PiecewiseLinear:

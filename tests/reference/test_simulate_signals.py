@@ -64,10 +64,11 @@ def test_an_inconsistent_observer_split_is_refused(thesis_loop):
         run_feedforward(structure, **refs, t_end=0.01, controller=bad)
 
 
-def _cross2d_loop(model, structure, reference_shift=0.0, noise=None):
-    """cross2d with a first-order controller from node 4's height to tendon 1's rest length."""
+def _cross2d_loop(model, structure, reference_shift=np.zeros(2), noise=None):
+    """cross2d with a first-order controller from node 4's height to tendon 1's rest length; the
+    reference a 5 um ramp over 20 ms, lowered by ``reference_shift`` at its two knots."""
     y0 = structure.nodes[3, 1]
-    reference = piecewise_linear([0.0, 0.02], [[y0 - reference_shift], [y0 + 5e-6 - reference_shift]])
+    reference = piecewise_linear([0.0, 0.02], [[y0 - reference_shift[0]], [y0 + 5e-6 - reference_shift[1]]])
     P = np.zeros((model.n_t, 1))
     P[0, 0] = 1.0
     return LinearController(outputs=np.array([3 * structure.dim + 1]), reference=reference, A=np.array([[-300.0]]),
@@ -75,13 +76,14 @@ def _cross2d_loop(model, structure, reference_shift=0.0, noise=None):
 
 
 def test_measurement_noise_enters_as_a_shifted_reference():
-    # e = y + n - r: a constant noise n = delta is the same loop as the reference lowered by delta.
+    # e = y + n - r: a noise ramp n(t) = delta t / 0.02 is the same loop as the reference lowered by that
+    # ramp (values and rates: the controller's D term reads e').
     s = load("cross2d")
     model = DynamicModel(s)
     eq = equilibrium_state(model)
     delta = 2e-6
-    noisy = _cross2d_loop(model, s, noise=piecewise_linear([0.0], [[delta]]))
-    shifted = _cross2d_loop(model, s, reference_shift=delta)
+    noisy = _cross2d_loop(model, s, noise=piecewise_linear([0.0, 0.02], [[0.0], [delta]]))
+    shifted = _cross2d_loop(model, s, reference_shift=np.array([0.0, delta]))
     a = simulate(model, t_end=0.04, rest_lengths=eq.rest_lengths, x0=eq.x0, controller=noisy)
     b = simulate(model, t_end=0.04, rest_lengths=eq.rest_lengths, x0=eq.x0, controller=shifted)
     motion = np.max(np.abs(b.positions - b.positions[0]))
@@ -91,14 +93,21 @@ def test_measurement_noise_enters_as_a_shifted_reference():
 
 
 def test_friction_enters_as_a_rest_length_offset():
-    # L_t0 = L_t0,ff + d: a constant d on tendon 2 is the same run as its rest length shortened by hand.
+    # L_t0 = L_t0,ff + d: a ramp d(t) on tendon 2 (to -3 um at 20 ms, then held) is the same run as its
+    # rest length ramped by hand (values and rates: the damping term reads L_t0').
+    from tenscli.dynamics import TabulatedRestLengths
+    from tenscli.dynamics_kernels import MODE_INTERPOLATE, rest_length_table
+
     s = load("cross2d")
     model = DynamicModel(s)
     eq = equilibrium_state(model)
-    d = np.zeros(model.n_t)
-    d[1] = -3e-6
-    a = simulate(model, t_end=0.03, rest_lengths=eq.rest_lengths, x0=eq.x0, disturbance=piecewise_linear([0.0], d[None]))
-    b = simulate(model, t_end=0.03, rest_lengths=eq.rest_lengths + d, x0=eq.x0)
+    d = np.zeros((2, model.n_t))
+    d[1, 1] = -3e-6
+    by_hand = TabulatedRestLengths(rest_length_table(MODE_INTERPOLATE, np.array([0.0, 0.02]),
+                                                     (eq.rest_lengths + d)[:, :, None], model._EA))
+    a = simulate(model, t_end=0.03, rest_lengths=eq.rest_lengths, x0=eq.x0,
+                 disturbance=piecewise_linear([0.0, 0.02], d))
+    b = simulate(model, t_end=0.03, rest_lengths=by_hand, x0=eq.x0, breaks=[0.02])
     motion = np.max(np.abs(b.positions - b.positions[0]))
     assert motion > 1e-7
     assert np.max(np.abs(a.positions - b.positions)) <= 1e-13  # equal to rounding, as above
@@ -110,9 +119,11 @@ def test_seeded_signals_have_their_statistics():
     assert np.array_equal(n.values, measurement_noise(3, 2e-6, 1000.0, 20.0, seed=4).values)
     assert not np.array_equal(n.values, measurement_noise(3, 2e-6, 1000.0, 20.0, seed=5).values)
     np.testing.assert_allclose(np.diff(n.times), 1 / 2000.0, rtol=1e-9)  # knots at the Nyquist rate of the band
-    # 40001 independent knots per column: the sample RMS is within 3 % of 2e-6 (about 8 standard errors;
-    # measured within 0.7 %, cross-correlations below 0.007)
-    np.testing.assert_allclose(np.sqrt(np.mean(n.values**2, axis=0)), 2e-6, rtol=0.03)
+    # the RMS over time of the linearly interpolated signal: each segment a..b averages (a^2 + ab + b^2) / 3;
+    # 40001 independent knots per column give it within 3 % of 2e-6 (measured within 0.8 %), and the
+    # columns are independent (cross-correlations measured below 0.007)
+    a, b = n.values[:-1], n.values[1:]
+    np.testing.assert_allclose(np.sqrt(np.mean((a * a + a * b + b * b) / 3, axis=0)), 2e-6, rtol=0.03)
     assert np.max(np.abs(np.corrcoef(n.values.T) - np.eye(3))) < 0.03
     f = actuator_friction(4, 1e-6, 5.0, 400.0, seed=4)
     x = f.values
@@ -137,9 +148,13 @@ def test_feedback_rejects_low_frequency_actuator_friction(thesis_loop):
         clean = run_feedforward(structure, **refs, t_end=0.3, controller=ctl)
         rough = run_feedforward(structure, **refs, t_end=0.3, controller=ctl, friction=friction)
         effect[name] = np.sqrt(np.mean((rough.error - clean.error) ** 2))
-        if ctl is not None:  # the effort excludes the friction: L_t0 = L_t0,ff + d + u_fb
-            np.testing.assert_allclose(rough.feedback_effort + rough.friction + rough.feedforward_rest_lengths,
-                                       rough.simulation.rest_lengths, rtol=0, atol=1e-15)
+        if ctl is not None:  # the effort excludes the friction: it is the controller's u = C x_c (D = 0)
+            t, X = rough.simulation.time, rough.simulation.controller_states
+            seg = np.searchsorted(rough.schedule.times[:-1] + np.diff(rough.schedule.times) / 2, t, side="right")
+            u = np.einsum("kij,kj->ki", ctl.C[seg], X)
+            # to the rounding of the 0.3 m rest lengths it is recovered from (measured 5.5e-17 m; u is of order 1e-6 m)
+            np.testing.assert_allclose(rough.feedback_effort, u, rtol=0, atol=1e-15)
+            assert np.max(np.abs(u)) > 1e-7
     assert effect["ff"] > 1e-7
     assert effect["fb"] < effect["ff"] / 10
 
@@ -153,7 +168,8 @@ def test_simulate_noise_and_friction_options(thesis_plan, thesis_controllers, tm
         assert r.returncode == 0, r.stderr
         outs.append(read_artifact(tmp_path / f"n{k}.h5", "simulate"))
     summary = json.loads(r.stdout)
-    assert 0 < summary["measurement_noise_rms [m]"] < 3e-7 and 0 < summary["friction_rms [m]"] < 5e-6
+    # RMS at the samples (10 kHz) of 0.02 s: 21 knots per column, 15 columns; the friction is slow (5 Hz)
+    assert abs(summary["measurement_noise_rms [m]"] / 1e-7 - 1) < 0.25 and 0 < summary["friction_rms [m]"] < 5e-6
     a, b = outs
     assert np.array_equal(a.data["positions"], b.data["positions"])  # seeded: the same run twice
     assert a.data["measurement_noise"].shape == (a.data["time"].size, 15) and int(a.attrs["seed"]) == 3

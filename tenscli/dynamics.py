@@ -809,6 +809,7 @@ class Simulation:
     states : (n_s, 2 n_q) x = [q, q'] [m, m/s]
     positions, velocities : (n_s, n_nodes, dim) [m], [m/s]
     rest_lengths : (n_s, n_t) [m], the rest lengths at the samples (with a controller: the commanded ones)
+    rest_length_rates : (n_s, n_t) [m/s], their rates (the force law's damping term reads them)
     tendon_forces : (n_s, n_t) [N], the physical law of :meth:`DynamicModel.tendon_forces`
     elongations : (n_s, n_t) [m], L_t - L_t0
     slack : (n_s, n_t) bool, True where a tendon carries no force
@@ -840,6 +841,7 @@ class Simulation:
     rtol: float
     atol: np.ndarray
     controller_states: np.ndarray | None = None
+    rest_length_rates: np.ndarray | None = None
 
 
 def _schedule_at(schedule: RestLengthSchedule, times: np.ndarray, n_t: int) -> tuple[np.ndarray, np.ndarray]:
@@ -1268,4 +1270,5 @@ def _sampled(model, time, X, Xc, L0, L0_dot, branches, transitions, nfev, segmen
         rtol=rtol,
         atol=atol,
         controller_states=Xc,
+        rest_length_rates=L0_dot,
     )

@@ -233,6 +233,18 @@ def test_tendon_length_measurement_against_an_independent_closed_loop():
     assert motion > 1e-7
     assert np.max(np.abs(sim.positions - P_ref)) <= 2e-13
     np.testing.assert_allclose(sim.controller_states[:, 0], X[:, -1], rtol=0, atol=1e-8 * np.ptp(X[:, -1]))
+    # the sampled rest-length rate comes from the switching path (u' = C A x_c + C B e + D e', no x_c'):
+    # against u' = C x_c' + D e' of the independent loop at its own states. Measured 2.2e-7 of the largest
+    # rate (1.1e-4 m/s): the two runs' velocities and controller states differ at that level
+    rate = np.array([rhs(t, x, L_ref0, 3e-6 / 0.02) if t < 0.02 else rhs(t, x, L_ref0 + 3e-6, 0.0)
+                     for t, x in zip(sim.time, X)])  # only its x_c' entry is used below
+    p, v = model.positions(X[:, :n]), model.velocities(X[:, n:2 * n])
+    d, dv = p[:, b] - p[:, a], v[:, b] - v[:, a]
+    e_dot = np.einsum("ij,ij->i", d, dv) / np.linalg.norm(d, axis=1) - np.where(sim.time < 0.02, 3e-6 / 0.02, 0.0)
+    u_dot = 0.5 * rate[:, -1] + 0.3 * e_dot
+    scale = np.max(np.abs(u_dot))
+    assert scale > 1e-6
+    np.testing.assert_allclose(sim.rest_length_rates[:, 0], u_dot, rtol=0, atol=1e-6 * scale)
 
 
 @pytest.mark.parametrize("synth_file", ["thesis2d_lengths.yaml", "thesis2d_two_dof.yaml"])

@@ -341,10 +341,10 @@ class LinearController:
         where = np.full(n_y, -1, dtype=np.int64) if lengths else q_index[outputs]
         return kernels.ControllerTable(
             c(switch), kernels.sparse_rows(np.concatenate([A_o, B_o], axis=2)), kernels.sparse_rows(C_o),
-            c(B.transpose(0, 2, 1)), c(C), c(D), c(C @ A), c(C @ B), kernels.sparse_rows(P[None]), n_u,
+            c(B.transpose(0, 2, 1)), c(np.concatenate([C, C @ A], axis=1)), c(D), c(C @ B), kernels.sparse_rows(P[None]), n_u,
             kernels.MEASURE_TENDON_LENGTHS if lengths else kernels.MEASURE_POSITIONS,
             c(np.stack([outputs, where]), np.int64),
-            self.reference, kernels.no_table(n_y) if self.noise is None else self.noise)
+            self.reference, kernels.no_table() if self.noise is None else self.noise)
 
     def _observer_split(self, A, B, C):
         """``(A_o, B_o, C_o)`` per segment (see ``observer``), checked against A."""

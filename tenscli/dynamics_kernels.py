@@ -126,9 +126,10 @@ class ControllerTable(NamedTuple):
     observer split ``A_c = A_o + B_o C_c + B_c C_o`` and evaluated as
     ``x_c' = A_o x_c + B_o v + B_c (C_o x_c + e)``, ``v = C_c x_c``, ``u = v + D_c e``:
     ``M = [A_o, B_o]`` (n_c rows over the columns ``[x_c, v]``) and ``C_o`` (n_y rows)
-    are :class:`SparseRows`; ``Bt (S, n_y, n_c)`` is ``B_c`` transposed, ``C (S, n_u, n_c)``,
-    ``D (S, n_u, n_y)``; ``CA``, ``CB`` are ``C_c A_c``, ``C_c B_c``, for the rate
-    ``u' = C_c A_c x_c + C_c B_c e + D_c e'`` without x_c'. ``switch_times (S,)`` [s]:
+    are :class:`SparseRows`; ``Bt (S, n_y, n_c)`` is ``B_c`` transposed; ``CCA (S, 2 n_u, n_c)``
+    stacks ``C_c`` over ``C_c A_c`` and ``CB`` is ``C_c B_c``, ``D (S, n_u, n_y)``: one pass
+    over x_c gives v and the rate ``u' = C_c A_c x_c + C_c B_c e + D_c e'`` (= C_c x_c' + D_c e',
+    without x_c'). ``switch_times (S,)`` [s]:
     segment s applies from ``switch_times[s]`` (segment 0 also before it); ``P`` (one
     segment of :class:`SparseRows`, n_t rows over u) maps the controller output to
     rest-length changes [m]; ``n_u`` the number of outputs; ``measure`` what y is:
@@ -144,9 +145,8 @@ class ControllerTable(NamedTuple):
     M: SparseRows
     C_o: SparseRows
     Bt: np.ndarray
-    C: np.ndarray
+    CCA: np.ndarray
     D: np.ndarray
-    CA: np.ndarray
     CB: np.ndarray
     P: SparseRows
     n_u: int
@@ -178,7 +178,7 @@ class Workspace(NamedTuple):
     ``x (n_z,)`` the state; ``nodal (6, n_p)``: p, p', f, p'', w, w'; ``vectors (2, n_e, dim)``:
     t, t'; ``lengths (2, n_e)``: L, L'; ``tendons (5, n_t)``: L_t0, L_t0', F_t, d, d';
     ``multipliers (n_b,)``; ``controller (7, n_y)``: r, r', e = y + n - r, e', C_o x_c + e,
-    n, n'; ``feedback (2, n_u)``: u, u'; ``xv (n_c + n_u,)``: x_c and v = C_c x_c;
+    n, n'; ``feedback (2, n_u)``: u, u'; ``xv (n_c + 2 n_u,)``: x_c, v = C_c x_c and C_c A_c x_c;
     ``xc_dot (n_c,)``.
     """
 
@@ -253,7 +253,7 @@ def sparse_rows(matrices: np.ndarray) -> SparseRows:
 def no_controller(n_t: int) -> ControllerTable:
     """The empty controller (zero-size matrices): the rest lengths are the schedule's."""
     empty, none = sparse_rows(np.zeros((1, 0, 0))), np.zeros((1, 0, 0))
-    return ControllerTable(np.zeros(1), empty, empty, none, none, none, none, none, sparse_rows(np.zeros((1, n_t, 0))),
+    return ControllerTable(np.zeros(1), empty, empty, none, none, none, none, sparse_rows(np.zeros((1, n_t, 0))),
                            0, MEASURE_POSITIONS, np.zeros((2, 0), dtype=np.int64), no_table(), no_table())
 
 
@@ -392,7 +392,7 @@ def workspace(m, n_z, n_y, n_u):
     n_c = n_z - 2 * m.free_index.size
     return Workspace(
         np.zeros(n_z), np.zeros(n_c), np.zeros((6, n_p)), np.zeros((2, n_e, m.dim)), np.zeros((2, n_e)),
-        np.zeros((5, m.n_t)), np.zeros(m.bars.shape[0]), np.zeros((7, n_y)), np.zeros((2, n_u)), np.zeros(n_c + n_u),
+        np.zeros((5, m.n_t)), np.zeros(m.bars.shape[0]), np.zeros((7, n_y)), np.zeros((2, n_u)), np.zeros(n_c + 2 * n_u),
     )
 
 
@@ -710,6 +710,33 @@ def _dot(a, b):
     return acc
 
 
+@numba.njit(cache=True, _nrt=False, fastmath={"reassoc", "contract"})
+def _rows_dot_into(M, x, out):
+    """``out = M x`` for ``M (n_rows, n)``, four rows per pass over x (each x_j loaded once for four
+    products; reassociated like :func:`_dot`)."""
+    n_rows, n = M.shape
+    a = 0
+    while a + 4 <= n_rows:
+        acc0 = 0.0
+        acc1 = 0.0
+        acc2 = 0.0
+        acc3 = 0.0
+        for j in range(n):
+            xj = x[j]
+            acc0 += M[a, j] * xj
+            acc1 += M[a + 1, j] * xj
+            acc2 += M[a + 2, j] * xj
+            acc3 += M[a + 3, j] * xj
+        out[a] = acc0
+        out[a + 1] = acc1
+        out[a + 2] = acc2
+        out[a + 3] = acc3
+        a += 4
+    while a < n_rows:
+        out[a] = _dot(M[a], x)
+        a += 1
+
+
 @numba.njit(**HOT)
 def _vector_lengths_into(table, dim, t, out):
     """Lengths |d| and rates d . d' / |d| of the linearly interpolated vectors d (``dim`` columns each) into ``out[0:2]``."""
@@ -733,8 +760,8 @@ def _vector_lengths_into(table, dim, t, out):
 def _controller_into(m, controller, seg, t, ws, state_rates):
     """The controller terms of :func:`commanded_rest_lengths_into`: ``P u``, ``P u'`` added to ``ws.tendons[0:2]``.
 
-    In the observer split of :class:`ControllerTable`, O(nnz + n_c (n_u + n_y)) per call
-    instead of n_c^2 (thesis2d, 141 states: 1.5 against 9.3 us).
+    In the observer split of :class:`ControllerTable`, O(nnz + n_c (2 n_u + n_y)) per call
+    instead of n_c^2; u and u' are the same expressions with and without ``state_rates``.
     """
     x, xc_dot, tendons, c, fb, xv = ws.x, ws.xc_dot, ws.tendons, ws.controller, ws.feedback, ws.xv
     n_q = m.free_index.size
@@ -770,11 +797,11 @@ def _controller_into(m, controller, seg, t, ws, state_rates):
     for j in range(n_c):
         xv[j] = x[2 * n_q + j]
     xc = xv[:n_c]
-    C, D = controller.C[seg], controller.D[seg]
-    for a in range(n_u):  # v = C_c x_c; u = v + D_c e
-        v = _dot(C[a], xc)
-        xv[n_c + a] = v
-        fb[0, a] = v + _dot(D[a], c[2])
+    _rows_dot_into(controller.CCA[seg], xc, xv[n_c:])  # v = C_c x_c, then C_c A_c x_c
+    D, CB = controller.D[seg], controller.CB[seg]
+    for a in range(n_u):  # u = v + D_c e, u' = C_c A_c x_c + C_c B_c e + D_c e'
+        fb[0, a] = xv[n_c + a] + _dot(D[a], c[2])
+        fb[1, a] = xv[n_c + n_u + a] + _dot(CB[a], c[2]) + _dot(D[a], c[3])
     if state_rates:
         Co = controller.C_o
         ptr, idx, dat = Co.indptr[seg], Co.indices, Co.data
@@ -795,12 +822,6 @@ def _controller_into(m, controller, seg, t, ws, state_rates):
             w = c[4, j]
             for i in range(n_c):
                 xc_dot[i] += Bt[j, i] * w
-        for a in range(n_u):  # u' = C_c x_c' + D_c e'
-            fb[1, a] = _dot(C[a], xc_dot) + _dot(D[a], c[3])
-    else:
-        CA, CB = controller.CA[seg], controller.CB[seg]
-        for a in range(n_u):  # u' = C_c A_c x_c + C_c B_c e + D_c e'
-            fb[1, a] = _dot(CA[a], xc) + _dot(CB[a], c[2]) + _dot(D[a], c[3])
     P = controller.P
     ptr, idx, dat = P.indptr[0], P.indices, P.data
     for i in range(tendons.shape[1]):  # L_t0 += P u, L_t0' += P u'

@@ -2,7 +2,9 @@
 # (Section 4.2.2's alternative): `tenscli synth LIN.h5 this.yaml`. The built-in defaults, except the
 # measurement and the noise filter. With the purely high-pass noise weight of the defaults (no noise at
 # DC on 22 lengths of 15 minimal coordinates) the Riccati equations have no stabilising solution (at
-# point 4 of the thesis plan); a floor of 1e-7 m at DC makes them solvable. Every filter is first order,
+# point 4 of the thesis plan); a floor of 1e-7 m at DC makes them solvable. Above 1 kHz the weight is
+# 1e-6 (0.001 V_r): with the defaults' 1e-5 this loop cuts the RMS error over 0.3 s of the plan 9.6 x,
+# not 18 x. Every filter is first order,
 #   W(s) = (hf_gain s + dc_gain w_c) / (s + w_c),  w_c = 2 pi corner_hz;
 # a low-pass has hf_gain 0, a high-pass dc_gain 0.
 # Inputs (V): sizes of the exogenous signals in SI units, corners at their spectra.

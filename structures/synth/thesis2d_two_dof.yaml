@@ -13,7 +13,7 @@ scale_force: true
 filters:
   reference: {dc_gain: 1.0e-3, hf_gain: 1.0e-6, corner_hz: 5}    # V_r: biproper (two_dof: it reaches the controller input, D21)
   friction:  {dc_gain: 1.0e-4, hf_gain: 0.0, corner_hz: 2000}    # V_w: rest-length disturbance, broadband
-  noise:     {dc_gain: 0.0, hf_gain: 1.0e-6, corner_hz: 1000}    # V_v: um sensor noise, high-pass
+  noise:     {dc_gain: 0.0, hf_gain: 1.0e-5, corner_hz: 1000}    # V_v: 0.01 V_r (the thesis's v/p_ref), high-pass
   error:     {dc_gain: 30.0, hf_gain: 0.0, corner_hz: 1000}      # W_e: tracking error up to 1 kHz
   force:     {dc_gain: 1.0, hf_gain: 0.0, corner_hz: 1000}       # W_F: tension kept near F_t,ref
   effort:    {dc_gain: 0.0, hf_gain: 1.0, corner_hz: 1000}       # W_u: effort above 1 kHz is expensive

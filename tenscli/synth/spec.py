@@ -37,15 +37,17 @@ class Filters(Strict):
 
     The defaults are tuned for thesis2d (Section 5.3.1's procedure: input gains from the
     signals' expected sizes, corners from their spectra, output gains traded off in
-    simulation): at every thesis operating point the closed loop is stable with damping
-    ratios >= 0.6 for the modes below 1000 Hz.
+    simulation). The input gains keep the thesis's ratios of the signal sizes: p_ref
+    O(1e-1), w O(1e-2), v O(1e-3), so ``V_w = 0.1 V_r`` and ``V_v = 0.01 V_r``. At every
+    thesis operating point the closed loop is stable with damping ratios >= 0.6 for the
+    modes below 1000 Hz, and its fastest mode is 2.9 kHz.
     """
 
     reference: Filter = Field(lowpass(1e-3, 5.0), description="V_r on the position reference p_ref [m] (low-pass).")
     force_reference: Filter = Field(Filter(dc_gain=10.0, hf_gain=1e-2, corner_hz=5.0),
                                     description="V_F on the force reference F_t,ref [N] (two_dof only; biproper so D21 has full rank).")
     friction: Filter = Field(lowpass(1e-4, 2000.0), description="V_w on actuator friction, a rest-length disturbance [m] (low-pass).")
-    noise: Filter = Field(highpass(1e-6, 1000.0), description="V_v on measurement noise [m] (high-pass; its direct term makes D21 full rank).")
+    noise: Filter = Field(highpass(1e-5, 1000.0), description="V_v on measurement noise [m] (high-pass; its direct term makes D21 full rank).")
     error: Filter = Field(lowpass(30.0, 1000.0), description="W_e on the tracking error e = p - p_ref [1/m] (low-pass).")
     force: Filter = Field(lowpass(1.0, 1000.0), description="W_F on Delta F = F_t - F_t,ref (low-pass); with scale_force the force is divided by E A / L_t0 first, so the gain is per m like the others.")
     effort: Filter = Field(highpass(1.0, 1000.0), description="W_u on the feedback effort u_fb [1/m] (high-pass; its direct term makes D12 full rank).")

@@ -32,10 +32,10 @@ def runs(thesis_plan, thesis_controllers, tmp_path_factory):
 
 def test_feedback_reduces_errors_and_damps_the_residual_vibration(runs):
     ff, fb = runs["ff"][1], runs["fb"][1]
-    # the thesis: about an order of magnitude (Fig. 5.19); measured 23 x (max) and 310 x (RMS)
+    # the thesis: about an order of magnitude (Fig. 5.19); measured 16 x (max) and 204 x (RMS)
     assert fb["max_error [m]"] < ff["max_error [m]"] / 10
     assert fb["rms_error [m]"] < ff["rms_error [m]"] / 10
-    # residual vibration after T_traj decays at least 10 x faster (measured 0.17 -> 140 1/s)
+    # residual vibration after T_traj decays at least 10 x faster (measured 0.17 -> 110 1/s)
     assert fb["residual_decay_rate [1/s]"] > 10 * ff["residual_decay_rate [1/s]"]
     assert fb["residual_vibration [m]"] < ff["residual_vibration [m]"] / 10
     # no tendon slack during the shape change; the abrupt stop at T_traj may slacken some briefly (as in the thesis)

@@ -307,4 +307,5 @@ def test_info_json_synth(controllers):
     (upstream,) = [u for u in info["provenance"]["upstream"] if u["stage"] == "linearize"]
     assert upstream["status"] == "unchanged"
     text = run_cli("info", path)
-    assert text.returncode == 0 and "controller_order: 141" in text.stdout and "h2_norm: min 0.07" in text.stdout
+    assert text.returncode == 0 and "controller_order: 141" in text.stdout
+    assert f"h2_norm: min {summary['h2_norm']['min']:.6g}, max {summary['h2_norm']['max']:.6g}" in text.stdout

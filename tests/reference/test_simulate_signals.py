@@ -34,8 +34,8 @@ def test_observer_split_evaluates_the_same_controller(thesis_loop, monkeypatch):
     # The loop evaluates x_c' = A_o x_c + B_o (C x_c) + B (C_o x_c + e) with the sparse plant model of
     # each observer-based controller; the dense A (141 x 141) must give the same run, to the integration
     # tolerance. The controller states are integrated to 1e-11 m of rest length by default, where the two
-    # runs differ by 1e-7 of the motion (3.7e-11 m) and 2.5e-9 m of effort; with 1e-14 (set here), measured
-    # 2e-10 of the motion and 4e-12 m of effort (of 1.6e-5 m) over 0.05 s with two controller switches.
+    # runs differ by 1.5e-7 of the motion (5e-11 m) and 1.7e-9 m of effort; with 1e-14 (set here), measured
+    # 4e-10 of the motion and 3e-12 m of effort (of 1.5e-5 m) over 0.05 s with two controller switches.
     import tenscli.simulate
 
     monkeypatch.setattr(tenscli.simulate, "CONTROLLER_OUTPUT_ATOL", 1e-14)
@@ -140,7 +140,7 @@ def test_feedback_rejects_low_frequency_actuator_friction(thesis_loop):
     # Slow friction (1 um RMS below 2 Hz) on every rest length during the thesis shape change: its effect
     # on p_cont (the run with friction minus the run without) open loop and with the H2 controllers.
     # The loop's sensitivity is small at low frequency (about -30 dB, Fig. 5.18). Measured: 6.0e-6 m RMS
-    # open loop, 4.8e-8 m with feedback (126 x less).
+    # open loop, 7.9e-8 m with feedback (76 x less).
     structure, refs, schedule = thesis_loop
     friction = actuator_friction(structure.n_tendons, 1e-6, 2.0, 0.3, seed=1)
     effect = {}
@@ -253,8 +253,8 @@ def test_the_thesis_loop_with_the_other_controllers(thesis_plan, thesis_linear, 
     # two_dof one on p_cont (thesis2d_two_dof.yaml; zero reference inputs, measurement p_cont - p_ref, its
     # observer split with the reference blocks folded in, checked against A when the loop is built).
     # Over 0.3 s of the thesis shape change, measured RMS error in p_cont: feedforward 2.8e-6 m; the
-    # length loop 1.5e-7 m (18 x less), the two_dof loop 4.7e-8 m (59 x; the one_dof position loop:
-    # 6.8e-8 m); no slack in either.
+    # length loop 1.5e-7 m (18 x less), the two_dof loop 1.04e-7 m (27 x; the one_dof position loop:
+    # 1.03e-7 m); no slack in either.
     ctrl = tmp_path / "ctrl.h5"
     r = run_cli("synth", thesis_linear, f"structures/synth/{synth_file}", "-o", ctrl, "-q", "--workers", "2", "--json")
     assert r.returncode == 0, r.stderr

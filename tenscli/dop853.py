@@ -259,7 +259,7 @@ def _first_transition(prob, seg, t_max, F, z_old, t_old, t_new, subdivisions, si
 
 
 @numba.njit(cache=True)
-def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, subdivisions, max_transitions,
+def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, subdivisions, max_transitions, beta,
               margin_force, states, branches, tr_time, tr_tendon, tr_taut, counts):
     """Integrate ``z' = closed_loop_rhs`` from ``z0`` at ``t_start`` over the intervals ending at ``stops``.
 
@@ -275,6 +275,14 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
         Sample times [s]; ``states[0]`` must already hold the initial state ``x0``.
     rtol, atol : float, (n_z,)
         Tolerances.
+    beta : float
+        The step-size control: 0 is scipy's (``h *= 0.9 err^(-1/8)``); ``beta > 0`` the
+        stabilised (PI) control of Hairer's DOP853 (``WORK(6)``; Hairer, Norsett and
+        Wanner, Solving ODEs I, Section II.4, and II, Section IV.2):
+        ``h *= 0.9 err^(-1/8 + 0.75 beta) err_prev^beta``, ``err_prev`` the error of the
+        last accepted step (1e-4 at a restart, and at least 1e-4), and
+        ``0.9 err^(-1/8 + 0.75 beta)`` after a rejection. It damps the oscillation of the step
+        size where stability, not accuracy, limits it; Hairer recommends ``beta <= 0.04``.
     margin_force : (n_t,)
         The event margin ``E A`` times :data:`tenscli.dynamics.EVENT_MARGIN_STRAIN` [N].
     states : (n_s, n_z), branches : (n_s, n_t) bool
@@ -297,13 +305,15 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
     -----
     Each restart (a new segment) is a new scipy ``OdeSolver``: ``f0``, the initial step
     of ``select_initial_step`` (order 7), then accepted steps with the controller of
-    ``RungeKutta._step_impl`` and the error norm of ``DOP853._estimate_error_norm``.
+    ``RungeKutta._step_impl`` (with ``beta = 0``; bit for bit, as ``x**0.0 == 1``) and the
+    error norm of ``DOP853._estimate_error_norm``.
     """
     m = prob.model
     n_t = m.n_t
     n = z0.size
     x_ref = prob.x_ref
     A, C, E3, E5, D = tab.A, tab.C, tab.E3, tab.E5, tab.D
+    exponent = ERROR_EXPONENT + 0.75 * beta
     euler_A = np.array([[0.0, 0.0], [1.0, 0.0]])  # the explicit Euler probe of select_initial_step
     euler_C = np.array([0.0, 1.0])
     # the stage ranges of the _stages calls, as data (literal ints would compile one _stages per call site):
@@ -389,6 +399,7 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
                 h1 = (0.01 / max(d1, d2)) ** (1.0 / (7 + 1))
             h_abs = min(100 * h0, h1, interval, max_step)
             hit = False
+            err_prev = 1e-4
             while not hit and t < stop:
                 # one accepted step (scipy RungeKutta._step_impl)
                 min_step = 10 * abs(np.nextafter(t, np.inf) - t)
@@ -419,13 +430,14 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
                         if error_norm == 0:
                             factor = MAX_FACTOR
                         else:
-                            factor = min(MAX_FACTOR, SAFETY * error_norm**ERROR_EXPONENT)
+                            factor = min(MAX_FACTOR, SAFETY * error_norm**exponent * err_prev**beta)
+                        err_prev = max(error_norm, 1e-4)
                         if rejected:
                             factor = min(1.0, factor)
                         h_abs *= factor
                         accepted = True
                     else:
-                        h_abs *= max(MIN_FACTOR, SAFETY * error_norm**ERROR_EXPONENT)
+                        h_abs *= max(MIN_FACTOR, SAFETY * error_norm**exponent)
                         rejected = True
                 t_old = t
                 for k in range(n):

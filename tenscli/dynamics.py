@@ -84,6 +84,8 @@ DEFAULT_RTOL = 1e-10
 DEFAULT_ATOL_FRACTION = 1e-12
 #: Default Baumgarte rate as a fraction of :attr:`DynamicModel.characteristic_frequency`.
 BAUMGARTE_FRACTION = 0.1
+#: Default ``step_beta`` of :func:`simulate` with a controller in the loop (Hairer's stabilised step-size control).
+CLOSED_LOOP_STEP_BETA = 0.04
 #: Event margin of :class:`_Switches`, as a tendon strain.
 EVENT_MARGIN_STRAIN = 1e-15
 #: A sample this far (as a tendon strain) on the wrong side of its branch means a missed transition.
@@ -961,6 +963,7 @@ def simulate(
     controller: LinearController | None = None,
     disturbance: PiecewiseLinear | None = None,
     progress: Callable[[float], None] | None = None,
+    step_beta: float | None = None,
 ) -> Simulation:
     """Integrate the model from ``x0`` at ``t_start`` to ``t_end`` [s].
 
@@ -1031,6 +1034,15 @@ def simulate(
         Called with the simulated time reached [s] at every restart time (the
         breaks and knots: operating points, controller switches) and at the end;
         the integration is the same with or without it.
+    step_beta
+        The compiled integrator's step-size control (``beta`` of
+        :func:`tenscli.dop853.integrate`): 0 is scipy's, > 0 Hairer's stabilised PI
+        control. Default: 0.04 with a controller (with states) in the loop, 0 without. Closed loops
+        run at DOP853's stability limit (their fastest modes, 2.9 kHz on the thesis
+        plan), where the plain control rejects many steps (2027 of about 7400 on the
+        1.5 s thesis closed loop): there 0.04 cuts the evaluations from 104968 to
+        89731 (15 %); on the open-loop run, limited by accuracy, it would cost 13 % more
+        (80113 -> 90880).
 
     Returns
     -------
@@ -1086,13 +1098,20 @@ def simulate(
     stops = sorted({float(b) for b in knots if t_start < b < t_end} | {float(t_end)})
     if disturbance is not None and disturbance.values.shape[1] != model.n_t:
         raise ValueError(f"disturbance: {disturbance.values.shape[1]} columns for {model.n_t} tendons")
+    if step_beta is None:
+        closed_loop = controller is not None and np.asarray(controller.A).shape[-1] > 0
+        step_beta = CLOSED_LOOP_STEP_BETA if closed_loop else 0.0
+    if not 0.0 <= step_beta <= 0.2:
+        raise ValueError(f"step_beta must be in [0, 0.2], got {step_beta:g}")
     if solver_class is not None:
+        if step_beta != 0.0:
+            raise ValueError("step_beta > 0 (the stabilised step-size control) needs the compiled integrator")
         if disturbance is not None:
             raise ValueError(f"a rest-length disturbance needs the compiled integrator (method={COMPILED!r})")
         return _simulate_scipy(model, schedule, x0, t_samples, stops, rtol, atol, solver_class, max_step, subdivisions,
                                max_transitions, loads, controller, progress or _no_progress)
     return _simulate_compiled(model, schedule, x0, t_samples, stops, rtol, atol, max_step, subdivisions,
-                              max_transitions, loads, controller, scale,
+                              max_transitions, float(step_beta), loads, controller, scale,
                               kernels.no_table() if disturbance is None else disturbance, progress or _no_progress)
 
 
@@ -1168,7 +1187,7 @@ def _too_many(max_transitions, t, tendon) -> str:
 
 
 def _simulate_compiled(model, schedule, x0, t_samples, stops, rtol, atol, max_step, subdivisions,
-                       max_transitions, loads, controller, scale, disturbance, progress) -> Simulation:
+                       max_transitions, step_beta, loads, controller, scale, disturbance, progress) -> Simulation:
     """:func:`simulate` with the compiled integrator :func:`tenscli.dop853.integrate`."""
     from tenscli import dop853
 
@@ -1204,7 +1223,7 @@ def _simulate_compiled(model, schedule, x0, t_samples, stops, rtol, atol, max_st
     for stop in stops:  # one call per stop: the same run as one call over all stops, with progress between
         code, t_code = dop853.integrate(
             prob, dop853.TABLEAU, z, t, np.array([stop], dtype=float), t_samples,
-            float(rtol), atol_full, float(max_step), int(subdivisions), int(max_transitions),
+            float(rtol), atol_full, float(max_step), int(subdivisions), int(max_transitions), step_beta,
             EVENT_MARGIN_STRAIN * model._EA, states, branches, tr_time, tr_tendon, tr_taut, counts,
         )
         if code != dop853.OK:

@@ -57,7 +57,7 @@ the rest lengths of Eq. (3.21).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, NamedTuple, Sequence, Union
 
 import numpy as np
@@ -822,6 +822,7 @@ class Simulation:
     nfev : right-hand-side evaluations
     segments : integrations between restarts (transitions and breaks)
     method, rtol, atol : the integrator and its tolerances (atol per integrated state)
+    step_beta : its step-size control (0: scipy's; > 0: stabilised, see :func:`simulate`)
     controller_states : (n_s, n_c), the states x_c of a :class:`LinearController` (n_c = 0 without)
     """
 
@@ -844,6 +845,7 @@ class Simulation:
     atol: np.ndarray
     controller_states: np.ndarray | None = None
     rest_length_rates: np.ndarray | None = None
+    step_beta: float = 0.0
 
 
 def _schedule_at(schedule: RestLengthSchedule, times: np.ndarray, n_t: int) -> tuple[np.ndarray, np.ndarray]:
@@ -1242,8 +1244,9 @@ def _simulate_compiled(model, schedule, x0, t_samples, stops, rtol, atol, max_st
     transitions = tuple(Transition(float(tr_time[k]), int(tr_tendon[k]), bool(tr_taut[k])) for k in range(n_tr))
     time, X = t_samples[:filled], states[:filled]
     L0, L0_dot = kernels.commanded_rest_lengths_batch(prob, time, X)
-    return _sampled(model, time, X[:, : 2 * n_q].copy(), X[:, 2 * n_q :].copy(), L0, L0_dot, branches[:filled],
-                    transitions, nfev, segments, COMPILED, rtol, atol_full)
+    sim = _sampled(model, time, X[:, : 2 * n_q].copy(), X[:, 2 * n_q :].copy(), L0, L0_dot, branches[:filled],
+                   transitions, nfev, segments, COMPILED, rtol, atol_full)
+    return replace(sim, step_beta=step_beta)
 
 
 def _sampled(model, time, X, Xc, L0, L0_dot, branches, transitions, nfev, segments, method, rtol, atol) -> Simulation:

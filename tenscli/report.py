@@ -79,6 +79,8 @@ def format_simulation(summary: dict) -> str:
         f"tendon {e['tendon']} {e['from [s]']:.4f}-{'end' if e['to [s]'] is None else format(e['to [s]'], '.4f')} s"
         for e in slack[:6]
     ) + (f" (+{len(slack) - 6} more)" if len(slack) > 6 else "")
+    beta = s["integrator"].get("step_beta", 0.0)
+    pi = f", PI step control beta {beta:g}" if beta else ""
     return "\n".join([
         f"{s['structure']}: {'feedforward + feedback' if s.get('feedback') else 'feedforward'} ({s['feedforward']}, "
         f"{s.get('timing', 'linear')} timing), T_traj {s['t_traj [s]']:g} s, simulated {s['t_end [s]']:g} s, {s['samples']} samples",
@@ -89,7 +91,7 @@ def format_simulation(summary: dict) -> str:
         f"  slack: {events or 'none'}",
         f"  bar-length drift: {s['max_bar_length_drift [1]']:.1e}; energy {s['energy [J]']['initial']:.6g} -> "
         f"{s['energy [J]']['final']:.6g} J; integrator {s['integrator']['method']}, "
-        f"rtol {s['integrator']['rtol']:g}, {s['integrator']['rhs_evaluations']} evaluations",
+        f"rtol {s['integrator']['rtol']:g}{pi}, {s['integrator']['rhs_evaluations']} evaluations",
     ] + ([f"  feedback: rest-length corrections max {fb['max_correction [m]']:.3e} m (tendon {fb['at_tendon']} at "
           f"{fb['at_time [s]']:.4f} s), RMS {fb['rms_correction [m]']:.3e} m"] if (fb := s.get("feedback")) else [])
       + ([f"  closest elements: clearance {c['clearance [m]']:.4e} m (elements {c['elements'][0]}, {c['elements'][1]} at "

@@ -268,7 +268,8 @@ def feedforward_summary(run: FeedforwardRun) -> dict:
         "max_bar_length_drift [1]": float(np.max(sim.length_drift)),
         "energy [J]": {"initial": float(sim.energy.total[0]), "final": float(sim.energy.total[-1]),
                        "final_kinetic": float(sim.energy.kinetic[-1])},
-        "integrator": {"method": sim.method, "rtol": sim.rtol, "rhs_evaluations": sim.nfev, "segments": sim.segments},
+        "integrator": {"method": sim.method, "rtol": sim.rtol, "step_beta": sim.step_beta, "rhs_evaluations": sim.nfev,
+                       "segments": sim.segments},
     } | _feedback_summary(run) | _signals_summary(run) | _distance_summary(run)
 
 

@@ -277,7 +277,7 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
         Tolerances.
     beta : float
         The step-size control: 0 is scipy's (``h *= 0.9 err^(-1/8)``); ``beta > 0`` the
-        stabilised (PI) control of Hairer's DOP853 (``WORK(6)``; Hairer, Norsett and
+        stabilised (PI) control of Hairer's DOP853 (``WORK(5)``; Hairer, Norsett and
         Wanner, Solving ODEs I, Section II.4, and II, Section IV.2):
         ``h *= 0.9 err^(-1/8 + 0.75 beta) err_prev^beta``, ``err_prev`` the error of the
         last accepted step (1e-4 at a restart, and at least 1e-4), and

@@ -282,8 +282,9 @@ class LinearController:
         ``B_o (n_c, n_u)``, ``C_o (n_y, n_c)``, such as an observer-based controller's
         (plant model, input and measurement matrices: :mod:`tenscli.synth.h2`). The
         loop then evaluates ``x_c' = A_o x_c + B_o (C x_c) + B (C_o x_c + e)``, which
-        costs O(nnz + n_c (n_u + n_y)) instead of n_c^2 (7 x faster for the thesis's
-        141-state controllers). Checked to reproduce A to 1e-9 of its largest entry.
+        costs O(nnz + n_c (2 n_u + n_y)) instead of n_c^2 (the thesis's closed loop runs
+        2.1 x faster than with the dense A). Checked to reproduce A to 1e-9 of its largest
+        entry; ``u'`` is formed with the split's A, so it is the rate of the integrated u.
         Default: ``A_o = A``, no ``B_o``, ``C_o``.
     measure : "positions" or "tendon_lengths"
         The kind of ``outputs`` (default positions).
@@ -343,7 +344,8 @@ class LinearController:
         where = np.full(n_y, -1, dtype=np.int64) if lengths else q_index[outputs]
         return kernels.ControllerTable(
             c(switch), kernels.sparse_rows(np.concatenate([A_o, B_o], axis=2)), kernels.sparse_rows(C_o),
-            c(B.transpose(0, 2, 1)), c(np.concatenate([C, C @ A], axis=1)), c(D), c(C @ B), kernels.sparse_rows(P[None]), n_u,
+            c(B.transpose(0, 2, 1)), c(np.concatenate([C, C @ (A_o + B_o @ C + B @ C_o)], axis=1)), c(D), c(C @ B),
+            kernels.sparse_rows(P[None]), n_u,
             kernels.MEASURE_TENDON_LENGTHS if lengths else kernels.MEASURE_POSITIONS,
             c(np.stack([outputs, where]), np.int64),
             self.reference, kernels.no_table() if self.noise is None else self.noise)
@@ -1039,12 +1041,13 @@ def simulate(
     step_beta
         The compiled integrator's step-size control (``beta`` of
         :func:`tenscli.dop853.integrate`): 0 is scipy's, > 0 Hairer's stabilised PI
-        control. Default: 0.04 with a controller (with states) in the loop, 0 without. Closed loops
-        run at DOP853's stability limit (their fastest modes, 2.9 kHz on the thesis
-        plan), where the plain control rejects many steps (2027 of about 7400 on the
-        1.5 s thesis closed loop): there 0.04 cuts the evaluations from 104968 to
-        89731 (15 %); on the open-loop run, limited by accuracy, it would cost 13 % more
-        (80113 -> 90880).
+        control. Default: 0.04 with a controller (with states) in the loop on the
+        compiled integrator, 0 otherwise. It pays where stability, not accuracy, limits
+        the step: the thesis's H2 closed loops (fastest modes 2.9 kHz), where the plain
+        control rejects 2027 of about 7400 steps over 1.5 s; there 0.04 cuts the
+        evaluations from 104968 to 89731 (15 %). Where accuracy limits the step it costs:
+        13 % more on the open-loop thesis run (80113 -> 90880), 13 % on a slow
+        one-state loop on cross2d (1177 -> 1330).
 
     Returns
     -------
@@ -1101,7 +1104,7 @@ def simulate(
     if disturbance is not None and disturbance.values.shape[1] != model.n_t:
         raise ValueError(f"disturbance: {disturbance.values.shape[1]} columns for {model.n_t} tendons")
     if step_beta is None:
-        closed_loop = controller is not None and np.asarray(controller.A).shape[-1] > 0
+        closed_loop = solver_class is None and controller is not None and controller.n_states > 0
         step_beta = CLOSED_LOOP_STEP_BETA if closed_loop else 0.0
     if not 0.0 <= step_beta <= 0.2:
         raise ValueError(f"step_beta must be in [0, 0.2], got {step_beta:g}")

@@ -37,8 +37,10 @@ class Filters(Strict):
 
     The defaults are tuned for thesis2d (Section 5.3.1's procedure: input gains from the
     signals' expected sizes, corners from their spectra, output gains traded off in
-    simulation). The input gains keep the thesis's ratios of the signal sizes: p_ref
-    O(1e-1), w O(1e-2), v O(1e-3), so ``V_w = 0.1 V_r`` and ``V_v = 0.01 V_r``. At every
+    simulation). The gains of V_r, V_w and V_v keep the thesis's ratios of the signal
+    sizes: p_ref O(1e-1), w O(1e-2), v O(1e-3), so ``V_w = 0.1 V_r`` and ``V_v = 0.01 V_r``
+    (only the ratios matter: scaling every input filter alike leaves the H2 controller
+    unchanged). At every
     thesis operating point the closed loop is stable with damping ratios >= 0.6 for the
     modes below 1000 Hz, and its fastest mode is 2.9 kHz.
     """

@@ -41,6 +41,8 @@ def test_feedback_reduces_errors_and_damps_the_residual_vibration(runs):
     # no tendon slack during the shape change; the abrupt stop at T_traj may slacken some briefly (as in the thesis)
     assert all(e["from [s]"] >= 1.0 for e in fb["slack_events"])
     assert 0 < fb["feedback"]["max_correction [m]"] < 1e-3
+    # the closed loop steps with the stabilised control by default, the open loop with scipy's
+    assert fb["integrator"]["step_beta"] == 0.04 and ff["integrator"]["step_beta"] == 0.0
 
 
 def test_smooth_end_avoids_slack(runs):

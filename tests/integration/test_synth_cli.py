@@ -37,6 +37,10 @@ def test_stable_and_damped_at_every_thesis_point(controllers):
     stored = art.data["closed_loop/eigenvalues_real"][k] + 1j * art.data["closed_loop/eigenvalues_imag"][k]
     stored = stored[~np.isnan(stored)]
     assert np.allclose(np.sort_complex(poles), np.sort_complex(stored), rtol=1e-8, atol=1e-6)
+    # the default weights keep the estimator below about 3 kHz (measured 2893 Hz; a ten times smaller noise
+    # weight gave 6.3 kHz modes, which held the closed-loop simulation at DOP853's stability limit)
+    assert summary["fastest_closed_loop_mode [Hz]"] == pytest.approx(np.abs(stored).max() / (2 * np.pi), rel=0.05)
+    assert summary["fastest_closed_loop_mode [Hz]"] < 4000
     # S + T = I on the stored grid (diagonal magnitudes cannot show it; |S| at low frequency is small)
     S = art.data["responses/S"]
     assert S.shape[0] == 3 and np.all(np.diagonal(S[:, 0], axis1=1, axis2=2) < 0.1)

@@ -64,19 +64,15 @@ def test_an_inconsistent_observer_split_is_refused(thesis_loop):
         run_feedforward(structure, **refs, t_end=0.01, controller=bad)
 
 
-def test_stabilised_step_control_gives_the_same_closed_loop_with_fewer_rejections(thesis_loop, monkeypatch):
+def test_stabilised_step_control_gives_the_same_closed_loop_with_fewer_rejections(thesis_loop):
     # Closed loops default to Hairer's PI step-size control (beta 0.04): the run is the same to the
     # integration tolerance, with fewer evaluations, since the 2.9 kHz closed-loop modes hold the step at
     # DOP853's stability limit, where the plain control (beta 0, scipy's) rejects many steps. Measured
     # over 0.3 s: positions agree to 6e-9 of the motion, 22318 -> 19942 evaluations (11 % fewer).
-    import tenscli.dynamics
-
     structure, refs, schedule = thesis_loop
-    runs = {}
-    for beta in (0.04, 0.0):
-        monkeypatch.setattr(tenscli.dynamics, "CLOSED_LOOP_STEP_BETA", beta)
-        runs[beta] = run_feedforward(structure, **refs, t_end=0.3, controller=schedule).simulation
-    pi, plain = runs[0.04], runs[0.0]
+    pi = run_feedforward(structure, **refs, t_end=0.3, controller=schedule).simulation  # the default
+    plain = run_feedforward(structure, **refs, t_end=0.3, controller=schedule, step_beta=0.0).simulation
+    assert pi.step_beta == 0.04 and plain.step_beta == 0.0
     motion = np.max(np.abs(plain.positions - plain.positions[0]))
     assert np.max(np.abs(pi.positions - plain.positions)) <= 1e-7 * motion
     assert pi.nfev < 0.95 * plain.nfev

@@ -1047,7 +1047,8 @@ def simulate(
         control rejects 2027 of about 7400 steps over 1.5 s; there 0.04 cuts the
         evaluations from 104968 to 89731 (15 %). Where accuracy limits the step it costs:
         13 % more on the open-loop thesis run (80113 -> 90880), 13 % on a slow
-        one-state loop on cross2d (1177 -> 1330).
+        one-state loop on cross2d (1177 -> 1330), and 22 % on the thesis closed loop with
+        `--friction 1e-6` (852 restarts, each a slower start: 160890 -> 196329).
 
     Returns
     -------

@@ -167,11 +167,11 @@ def feedback_figures(thesis, plan_result, synth_result, row) -> None:
     schedule = ControllerSchedule(stack(lambda k: k.A), stack(lambda k: k.B), stack(lambda k: k.C), stack(lambda k: k.D),
                                   np.arange(thesis.n_tendons), observer)
     run_feedforward(thesis, **refs, t_end=0.01, controller=schedule)  # warm-up (compiled kernels)
-    run = run_feedforward(thesis, **refs, controller=schedule)
-    t = timed(lambda: run_feedforward(thesis, **refs, controller=schedule), 3)
+    runs = []  # the timed runs themselves, for their evaluation count
+    t = timed(lambda: runs.append(run_feedforward(thesis, **refs, controller=schedule)), 3)
     t_ff = timed(lambda: run_feedforward(thesis, **refs), 3)  # the same host state: the ratio travels between runs
     row("closed loop thesis2d 1.5 s (feedforward + H2 feedback)", 3, t, 1.5,
-        f"RTF {1.5 / t:.2f}, {run.simulation.nfev} RHS evaluations, {t / t_ff:.1f} x the feedforward run ({t_ff:.2f} s)")
+        f"RTF {1.5 / t:.2f}, {runs[-1].simulation.nfev} RHS evaluations, {t / t_ff:.1f} x the feedforward run ({t_ff:.2f} s)")
     dense = ControllerSchedule(schedule.A, schedule.B, schedule.C, schedule.D, schedule.tendons)
     t_dense = timed(lambda: run_feedforward(thesis, **refs, t_end=0.3, controller=dense), 1) / 0.3 * 1.5
     row("  the same, dense 141-state controller (baseline; 0.3 s run scaled to 1.5 s)", 1, t_dense, None,

@@ -95,13 +95,41 @@ def write_artifact(
     datasets: dict[str, Dataset],
     attrs: dict[str, Any] | None = None,
 ) -> None:
-    """Write an artifact atomically: a temporary file beside ``path``, then ``os.replace``."""
-    import h5py
+    """Write an artifact atomically: built in memory, written to a temporary file beside ``path``, renamed.
 
+    HDF5 never touches the disk: the file image is built in memory and written with
+    plain file I/O, so a full disk or an unwritable directory is an ``OSError`` that
+    :func:`atomic_path` reports (naming ``path``) after removing the temporary file.
+    """
     from tenscli.stdio import no_stdout
 
     no_stdout(path, "an HDF5 artifact")
-    with atomic_path(path, "artifact") as tmp, h5py.File(tmp, "w", track_order=True) as f:
+    image = hdf5_image(stage=stage, provenance=provenance, datasets=datasets, attrs=attrs)
+    with atomic_path(path, "artifact") as tmp:
+        write_bytes(tmp, image)
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to a new file ``path`` and flush it to the disk (``fsync``)."""
+    with open(path, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def hdf5_image(
+    *,
+    stage: str,
+    provenance: Provenance,
+    datasets: dict[str, Dataset],
+    attrs: dict[str, Any] | None = None,
+) -> bytes:
+    """The bytes of an artifact's HDF5 file (layout in the module docstring), built in memory."""
+    import h5py
+
+    # The core driver without a backing store: the file lives in memory only, and its image is
+    # the same bytes that HDF5 would have written to a disk file.
+    with h5py.File(f"tenscli-{stage}.h5", "w", driver="core", backing_store=False, track_order=True) as f:
         f.attrs["format"] = FORMAT
         f.attrs["stage"] = stage
         f.attrs["schema_version"] = SCHEMA_VERSION
@@ -124,7 +152,7 @@ def write_artifact(
             for key, value in ds.attrs.items():
                 dset.attrs[key] = value
         f.flush()
-        os.fsync(f.id.get_vfd_handle())
+        return f.id.get_file_image()
 
 
 @dataclass(frozen=True)

@@ -60,12 +60,28 @@ def _fail(message: str, code: int) -> None:
     raise typer.Exit(code)
 
 
+def _path_arguments(kwargs: dict):
+    """Every path a command was given as input (its arguments and options other than ``output``)."""
+    for name, value in kwargs.items():
+        if name == "output":
+            continue
+        for item in value if isinstance(value, list) else (value,):
+            if isinstance(item, Path):
+                yield item
+
+
 def guarded(command):
-    """Map :class:`TenscliError` to one stderr line and its exit code (STYLE.md habit 6)."""
+    """Map :class:`TenscliError` to one stderr line and its exit code (STYLE.md habit 6).
+
+    Before the command runs, an output path that is one of its inputs is refused (exit 2).
+    """
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
+        from tenscli.stdio import distinct_output
+
         try:
+            distinct_output(kwargs.get("output"), list(_path_arguments(kwargs)))
             return command(*args, **kwargs)
         except TenscliError as exc:
             _fail(str(exc), exc.exit_code)

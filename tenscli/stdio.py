@@ -87,6 +87,26 @@ def no_stdout(path, what: str, remedy: str = "give a file name") -> None:
         raise StructureError(f"-o -: {what} cannot go to standard output; {remedy}")
 
 
+def distinct_output(output, inputs) -> None:
+    """Refuse an output path that is one of the command's input files (it would be overwritten).
+
+    Compared as files (:func:`os.path.samefile`), so a symbolic or hard link to the input is caught too;
+    an output that does not exist yet cannot be an input.
+    """
+    if output is None or is_stdio(output):
+        return
+    for source in inputs:
+        if source is None or is_stdio(source):
+            continue
+        try:
+            same = os.path.samefile(output, source)
+        except (OSError, ValueError):
+            same = False
+        if same:
+            raise StructureError(f"-o {output}: this is the input file {source}, which would be overwritten; "
+                                 "give another output path")
+
+
 def write_stdout(text: str) -> None:
     """Write ``text`` to standard output as UTF-8 bytes (the same bytes as a file written with ``-o FILE``).
 

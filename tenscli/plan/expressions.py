@@ -33,6 +33,7 @@ class ShapeExpression:
 
     text: str
     coordinates: tuple[int, ...]  # flat indices (node * dim + direction), 0-based
+    depends: tuple[int, ...]  # the coordinates whose symbolic derivative is not identically zero
     _value: object
     _gradient: object
 
@@ -109,6 +110,8 @@ def compile_expression(text: str, n_nodes: int, dim: int) -> ShapeExpression:
     coord_syms = [symbols[n] for n in names]
     coordinates = tuple((int(n[1:]) - 1) * dim + "xyz".index(n[0]) for n in names)
     args = coord_syms + [k_sym, s_sym]
+    derivatives = [sympy.diff(expr, c) for c in coord_syms]
+    depends = tuple(i for i, d in zip(coordinates, derivatives) if d != 0)
     value = sympy.lambdify(args, expr, modules="numpy")
-    gradient = sympy.lambdify(args, [sympy.diff(expr, c) for c in coord_syms], modules="numpy")
-    return ShapeExpression(text=text, coordinates=coordinates, _value=value, _gradient=gradient)
+    gradient = sympy.lambdify(args, derivatives, modules="numpy")
+    return ShapeExpression(text=text, coordinates=coordinates, depends=depends, _value=value, _gradient=gradient)

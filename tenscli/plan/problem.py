@@ -50,6 +50,7 @@ class Block:
     values: np.ndarray
     jacobian: np.ndarray
     labels: np.ndarray  # object array of str, one per row
+    fixed: np.ndarray | None = None  # equality rows that depend on no free coordinate (None: none)
 
 
 @dataclass
@@ -110,7 +111,8 @@ class PlanContext:
             T[rows] = R @ T[src]
             c[rows] = R @ c[src] + d
         self.T, self.c = T, c
-        self.free = np.flatnonzero(np.any(T != 0, axis=1))
+        free_mask = np.any(T != 0, axis=1)
+        self.free = np.flatnonzero(free_mask)
         self.n_z = T.shape[1]
         self.z0 = np.linalg.lstsq(T, p0 - c, rcond=None)[0]
         self.L_b0 = s.bar_lengths
@@ -151,6 +153,14 @@ class PlanContext:
                 self.shape_nodes += [(node - 1, row.offset) for node in row.nodes]
         self.shape_labels = np.array([f"node {i + 1}" for i, _ in self.shape_nodes], dtype=object)
         self.expression_labels = np.array([f"'{e.text}'" for e in self.expressions], dtype=object)
+        # Equality rows that no variable moves: they hold at every step or make it infeasible.
+        node_free = free_mask.reshape(n, dim)
+        self.bar_fixed = ~node_free[s.bars].any(axis=(1, 2))
+        shape = plan.shape
+        self.shape_fixed = np.array(
+            [not (node_free[i, DIRECTIONS.index(shape.along)] or node_free[i, DIRECTIONS.index(shape.across)])
+             for i, _ in self.shape_nodes], dtype=bool)
+        self.expression_fixed = np.array([not free_mask[list(e.depends)].any() for e in self.expressions], dtype=bool)
 
     # -- helpers -------------------------------------------------------------------
     def positions(self, z: np.ndarray) -> np.ndarray:
@@ -268,15 +278,31 @@ class PlanContext:
         s, T = self.structure, self.T
         L_b = element_lengths(P, s.bars)
         dL_b = length_jacobian(P, s.bars) @ T
-        eq = [Block("bar length (3.18)", (L_b - self.L_b0) / self.L_b0, dL_b / self.L_b0[:, None], self.bar_labels)]
+        eq = [Block("bar length (3.18)", (L_b - self.L_b0) / self.L_b0, dL_b / self.L_b0[:, None], self.bar_labels,
+                    self.bar_fixed)]
         r, G = self.shape_residuals(P, k)
         if r.size:
-            eq.append(Block("shape (5.1)", r / self.length_scale, (G @ T) / self.length_scale, self.shape_labels))
+            eq.append(Block("shape (5.1)", r / self.length_scale, (G @ T) / self.length_scale, self.shape_labels,
+                            self.shape_fixed))
         if self.expressions:
             p_flat = P.reshape(-1)
             vals, grads = zip(*(e.evaluate(p_flat, k, k / self.steps) for e in self.expressions))
-            eq.append(Block("shape expression (3.17)", np.array(vals), np.array(grads) @ T, self.expression_labels))
+            eq.append(Block("shape expression (3.17)", np.array(vals), np.array(grads) @ T, self.expression_labels,
+                            self.expression_fixed))
         return eq
+
+    def fixed_conflicts(self, k: int, P: np.ndarray, tol: float) -> list[str]:
+        """The equalities of step k that depend on no free coordinate and do not hold (|residual| > tol).
+
+        No choice of the variables can satisfy them: the step is infeasible whatever the solver does.
+        """
+        found = []
+        for block in self.equality_blocks(k, P):
+            for v, label, fixed in zip(block.values, block.labels, block.fixed):
+                if fixed and abs(v) > tol:
+                    found.append(f"{block.name} {label} cannot hold: it depends on no free coordinate "
+                                 f"(residual {v:.3g} at step {k})")
+        return found
 
     def evaluate(self, k: int, z: np.ndarray, active: np.ndarray, watch: np.ndarray, mu_scale: float = 1.0) -> StepEval:
         """Values and exact Jacobians of every local block of step k at z."""

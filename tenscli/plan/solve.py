@@ -322,6 +322,10 @@ def _advance(ctx: PlanContext, k: int, points: list, scales, EA) -> OperatingPoi
     tried = {active.tobytes()}
     alpha = s.min_tendon_force
     extra_watch = np.zeros(0, int)
+    conflicts = ctx.fixed_conflicts(k, ctx.positions(z), FEAS_TOL)
+    if conflicts:
+        raise PlanInfeasibleError(f"step {k} of {ctx.steps} infeasible: " + "; ".join(conflicts[:4]),
+                                  _result(ctx, points, "step", complete=False, failed=k, failure=conflicts[0]))
     for _ in range(4 * s.n_tendons + 8):
         z, res, ev, watch, eqb, inb = _solve_step(ctx, k, z, active, prev.tendon_lengths, F_prev, scales, extra_watch)
         iterations += int(res.nit)
@@ -380,9 +384,15 @@ def _advance(ctx: PlanContext, k: int, points: list, scales, EA) -> OperatingPoi
             _result(ctx, points, "step", complete=False, failed=k, failure="active set did not settle"),
         )
     L_t = ev.L_t
-    return OperatingPoint(
+    point = OperatingPoint(
         k, z, ev.P, check, L_t, rest_lengths(L_t, check.tendon_forces, EA), _conditions(ctx, ev.P),
         control_effort(L_t, prev.tendon_lengths), iterations, switches, str(res.message).strip(), mismatch)
+    problems = point_problems(ctx, point, F_prev)
+    if problems:  # the independent check: a solver's answer is accepted only if every constraint holds
+        raise PlanInfeasibleError(f"step {k} of {ctx.steps} infeasible: the shape found fails the independent check: "
+                                  + "; ".join(problems[:4]),
+                                  _result(ctx, points, "step", complete=False, failed=k, failure=problems[0]))
+    return point
 
 
 def _result(ctx, points, mode, complete, failed=None, failure="", trajectory_objective=None, trajectory_status="not run"):
@@ -612,43 +622,44 @@ def _mirror(m, point: np.ndarray) -> np.ndarray:
 
 def verify_plan(plan: PlanResult, tol: float = 1e-9) -> list[str]:
     """Independent check of every constraint at every operating point, from positions and re-solved forces."""
-    ctx = plan.context
-    s = ctx.structure
     out = []
-    prev = None
-    for p in plan.points:
-        P = p.P
-        L_t = element_lengths(P, s.tendons)
-        L_b = element_lengths(P, s.bars)
-        F = p.statics.forces
-        held = ~np.any(ctx.T != 0, axis=1) if p.k > 0 else s.supported.reshape(-1)  # step 0: the initial shape
-        p_flat = P.reshape(-1)
-        checks = {
-            "bar length (3.18)": np.max(np.abs(L_b - ctx.L_b0) / ctx.L_b0) <= 1e-10,
-            "joints and desired positions (3.16)": np.max(np.abs((p_flat - ctx.c)[held]), initial=0.0) <= 1e-10,
-            "mirror symmetry": all(
-                np.max(np.abs(_mirror(m, P[m.node - 1]) - P[m.image - 1])) <= 1e-10 for m in ctx.plan.symmetry
-            ),
-            "minimum tendon length (3.19)": np.all(L_t >= ctx.L_min * (1 - tol)),
-            "integrity (2.59)": np.all(p.statics.tendon_forces >= s.min_tendon_force * (1 - tol)),
-            "tendon yield (3.12)": np.all(p.statics.tendon_forces <= ctx.tendon_max * (1 + tol)),
-            "bar buckling/yield (3.13)-(3.14)": np.all(p.statics.bar_forces >= ctx.bar_min * (1 + tol)),
-            "bar tensile yield": np.all(p.statics.bar_forces <= ctx.bar_max * (1 + tol)),
-        }
-        if p.k > 0 and ctx.expressions:
-            values = [e.evaluate(p_flat, p.k, p.k / ctx.steps)[0] for e in ctx.expressions]
-            checks["shape expressions (3.17)"] = np.max(np.abs(values)) <= 1e-9
-        if p.k > 0:
-            r, _ = ctx.shape_residuals(P, p.k)
-            checks["shape (5.1)"] = not r.size or np.max(np.abs(r)) <= 1e-8
-            if ctx.delta_F is not None:
-                checks["force change (3.15)"] = np.max(np.abs(F - prev)) <= ctx.delta_F * (1 + tol)
-        if ctx.max_condition is not None:
-            checks["manipulability (3.1)"] = np.all(p.condition[ctx.condition_bars] <= ctx.max_condition * (1 + tol))
-        if ctx.collision:
-            from tenscli.checks.collision import collisions
-
-            checks["collision (3.2)"] = not collisions(P, s.elements, ctx.radii).colliding.any()
-        out += [f"step {p.k}: {name} violated" for name, ok in checks.items() if not ok]
-        prev = F
+    for prev, p in zip((None,) + plan.points[:-1], plan.points):
+        out += point_problems(plan.context, p, None if prev is None else prev.statics.forces, tol)
     return out
+
+
+def point_problems(ctx: PlanContext, p: OperatingPoint, F_prev: np.ndarray | None, tol: float = 1e-9) -> list[str]:
+    """The constraints one operating point violates, checked from its positions and re-solved forces."""
+    s = ctx.structure
+    P = p.P
+    L_t = element_lengths(P, s.tendons)
+    L_b = element_lengths(P, s.bars)
+    F = p.statics.forces
+    held = ~np.any(ctx.T != 0, axis=1) if p.k > 0 else s.supported.reshape(-1)  # step 0: the initial shape
+    p_flat = P.reshape(-1)
+    checks = {
+        "bar length (3.18)": np.max(np.abs(L_b - ctx.L_b0) / ctx.L_b0) <= 1e-10,
+        "joints and desired positions (3.16)": np.max(np.abs((p_flat - ctx.c)[held]), initial=0.0) <= 1e-10,
+        "mirror symmetry": all(
+            np.max(np.abs(_mirror(m, P[m.node - 1]) - P[m.image - 1])) <= 1e-10 for m in ctx.plan.symmetry
+        ),
+        "minimum tendon length (3.19)": np.all(L_t >= ctx.L_min * (1 - tol)),
+        "integrity (2.59)": np.all(p.statics.tendon_forces >= s.min_tendon_force * (1 - tol)),
+        "tendon yield (3.12)": np.all(p.statics.tendon_forces <= ctx.tendon_max * (1 + tol)),
+        "bar buckling/yield (3.13)-(3.14)": np.all(p.statics.bar_forces >= ctx.bar_min * (1 + tol)),
+        "bar tensile yield": np.all(p.statics.bar_forces <= ctx.bar_max * (1 + tol)),
+    }
+    if p.k > 0:
+        for e in ctx.expressions:
+            checks[f"shape expression (3.17) '{e.text}'"] = abs(e.evaluate(p_flat, p.k, p.k / ctx.steps)[0]) <= 1e-9
+        r, _ = ctx.shape_residuals(P, p.k)
+        checks["shape (5.1)"] = not r.size or np.max(np.abs(r)) <= 1e-8
+        if ctx.delta_F is not None and F_prev is not None:
+            checks["force change (3.15)"] = np.max(np.abs(F - F_prev)) <= ctx.delta_F * (1 + tol)
+    if ctx.max_condition is not None:
+        checks["manipulability (3.1)"] = np.all(p.condition[ctx.condition_bars] <= ctx.max_condition * (1 + tol))
+    if ctx.collision:
+        from tenscli.checks.collision import collisions
+
+        checks["collision (3.2)"] = not collisions(P, s.elements, ctx.radii).colliding.any()
+    return [f"step {p.k}: {name} violated" for name, ok in checks.items() if not ok]

@@ -73,8 +73,22 @@ def atomic_path(path: str | Path, what: str):
 
     On any failure the temporary file is removed and ``path`` is untouched; an
     ``OSError`` becomes an :class:`ArtifactError` naming the file and ``what`` it is.
+    A ``path`` that is a device or a pipe (``/dev/null``) is yielded itself: renaming a
+    file over it would replace the device.
     """
+    import stat
+
     path = Path(path)
+    try:
+        special = not stat.S_ISREG(os.stat(path).st_mode) and not stat.S_ISDIR(os.stat(path).st_mode)
+    except OSError:
+        special = False
+    if special:  # a device or pipe (-o /dev/null, a FIFO): written to directly, never renamed over
+        try:
+            yield path
+        except OSError as exc:
+            raise ArtifactError(f"{path}: cannot write {what}: {exc.strerror or exc}") from None
+        return
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         yield tmp
@@ -109,12 +123,26 @@ def write_artifact(
         write_bytes(tmp, image)
 
 
+def write_text(path, text: str, what: str) -> None:
+    """Write a text file atomically (``-``: to standard output); ``what`` names it in errors."""
+    from tenscli.stdio import is_stdio, write_stdout
+
+    if is_stdio(path):
+        write_stdout(text)
+        return
+    with atomic_path(path, what) as tmp:
+        write_bytes(tmp, text.encode("utf-8"))
+
+
 def write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to a new file ``path`` and flush it to the disk (``fsync``)."""
+    import stat
+
     with open(path, "wb") as fh:
         fh.write(data)
         fh.flush()
-        os.fsync(fh.fileno())
+        if stat.S_ISREG(os.fstat(fh.fileno()).st_mode):  # a device or pipe cannot be synced
+            os.fsync(fh.fileno())
 
 
 def hdf5_image(

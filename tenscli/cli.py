@@ -132,8 +132,10 @@ def statics(
         provenance = Provenance(loaded.path, loaded.sha256, loaded.spec.model_dump_json())
         write_artifact(output, stage="statics", provenance=provenance, datasets=statics_datasets(report))
     if not report.within_limits:
+        colliding = summary["collision"].get("colliding") or []
+        shown = ", ".join(f"{a}/{b}" for a, b in colliding[:5]) + (f" and {len(colliding) - 5} more" if len(colliding) > 5 else "")
         _fail(f"{loaded.path}: a limit is violated: {summary['governing']['element'] if summary['governing'] else 'collision'}"
-              + (f", collisions {summary['collision']['colliding']}" if summary["collision"].get("colliding") else ""),
+              + (f"; {len(colliding)} colliding element pair(s) (elements numbered tendons first): {shown}" if colliding else ""),
               EXIT_LIMIT_VIOLATED)
 
 
@@ -509,6 +511,35 @@ def validate(
     else:
         typer.echo(f"{loaded.path}: valid {s.dim}-D structure '{s.spec.name}': {s.n_nodes} nodes, {s.n_tendons} tendons, "
                    f"{s.n_bars} bars")
+
+
+@app.command()
+@guarded
+def generate(
+    family: str = typer.Argument(..., help="Family: prism (more to come: tower, octahedron, sphere, plate).",
+                                 show_default=False),
+    parameters: list[str] = typer.Argument(None, help="NAME=VALUE pairs, e.g. n=12 radius=0.5 (see the README).",
+                                           show_default=False),
+    output: Path = typer.Option(..., "-o", "--output", help="Write the structure file (YAML) here; - writes it to stdout.",
+                                show_default=False),
+) -> None:
+    """A structure file of a classic family: geometry, analytic self-stress, steel sections sized by its statics.
+
+    Example: tenscli generate prism n=12 radius=0.5 height=0.8 -o prism12.yaml
+
+    Bad parameters are exit 2 naming the parameter; a shape without a feasible
+    equilibrium is exit 3. The file passes tenscli validate and tenscli statics.
+    """
+    from tenscli.generate.document import structure_yaml
+    from tenscli.artifacts import write_text
+    from tenscli.generate.stage import generate as make, parse_assignments
+
+    values = parse_assignments(parameters or [])
+    command = " ".join(["tenscli generate", family, *(parameters or [])])
+    doc = make(family, values, command)
+    write_text(output, structure_yaml(doc), "the structure file")
+    if str(output) != "-":
+        typer.echo(f"{output}: {doc.name}: {doc.nodes.shape[0]} nodes, {len(doc.tendons)} tendons, {len(doc.bars)} bars")
 
 
 @app.command()

@@ -363,19 +363,9 @@ def export_summary(structure: Structure, export: MjcfExport) -> dict:
 def write_mjcf(path, xml: str) -> None:
     """Write MJCF text atomically: a temporary file beside ``path``, then ``os.replace`` (as the artifacts);
     ``-``: to standard output."""
-    import os
+    from tenscli.artifacts import write_text
 
-    from tenscli.artifacts import atomic_path
-    from tenscli.stdio import is_stdio, write_stdout
-
-    if is_stdio(path):
-        write_stdout(xml)
-        return
-
-    with atomic_path(path, "the MJCF model") as tmp, open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(xml)
-        fh.flush()
-        os.fsync(fh.fileno())
+    write_text(path, xml, "the MJCF model")
 
 
 def load_model(structure: Structure, rest_lengths: np.ndarray, **kwargs):

@@ -47,6 +47,9 @@ GRAVITY = "gravity"
 CASE_EQUATIONS = {NO_GRAVITY: "Eq. (2.43)-(2.45)", GRAVITY: "Eq. (2.46)-(2.59)"}
 #: A tendon within this fraction of alpha above alpha counts as active.
 ACTIVE_RTOL = 1e-6
+#: Problems with more unknowns (element forces and reactions) than this use the sparse path
+#: (:mod:`tenscli.sparse_statics`); below it dense linear algebra is faster.
+SPARSE_ABOVE = 600
 
 
 @dataclass(frozen=True)
@@ -121,13 +124,29 @@ class StaticsProblem:
     scale: float
 
 
-def statics_problem(structure: Structure, P: np.ndarray, case: str) -> StaticsProblem:
-    """The QP data of one statics case at nodal positions ``P`` (forces divided by ``scale``)."""
+def uses_sparse(structure: Structure) -> bool:
+    """Whether the statics of ``structure`` takes the sparse path (more than SPARSE_ABOVE unknowns)."""
+    return structure.n_tendons + structure.n_bars + int(structure.supported.sum()) > SPARSE_ABOVE
+
+
+def statics_problem(structure: Structure, P: np.ndarray, case: str, sparse: bool = False) -> StaticsProblem:
+    """The QP data of one statics case at nodal positions ``P`` (forces divided by ``scale``); M sparse if asked."""
     n_t, n_b = structure.n_tendons, structure.n_bars
-    A = equilibrium_matrix(P, structure.elements)
     support_index = np.flatnonzero(structure.supported.reshape(-1))
-    S = np.zeros((A.shape[0], support_index.size))
-    S[support_index, np.arange(support_index.size)] = 1.0
+    if sparse:
+        from scipy import sparse as sp
+
+        from tenscli.sparse_statics import equilibrium_matrix_sparse
+
+        A = equilibrium_matrix_sparse(P, structure.elements)
+        S = sp.csc_matrix((np.ones(support_index.size), (support_index, np.arange(support_index.size))),
+                          shape=(A.shape[0], support_index.size))
+        M = sp.hstack([A, -S], format="csc")
+    else:
+        A = equilibrium_matrix(P, structure.elements)
+        S = np.zeros((A.shape[0], support_index.size))
+        S[support_index, np.arange(support_index.size)] = 1.0
+        M = np.hstack([A, -S])
     rhs = structure.loads.copy()
     if case == GRAVITY:
         rhs = rhs + half_bar_weights(structure)
@@ -135,7 +154,7 @@ def statics_problem(structure: Structure, P: np.ndarray, case: str) -> StaticsPr
     weights[: n_t + (n_b if case == NO_GRAVITY else 0)] = 1.0
     scale = float(np.max(structure.min_tendon_force))
     return StaticsProblem(
-        M=np.hstack([A, -S]),
+        M=M,
         b=rhs.reshape(-1) / scale,
         weights=weights,
         alpha=structure.min_tendon_force / scale,
@@ -225,16 +244,9 @@ def _polish(problem: StaticsProblem, x0: np.ndarray) -> tuple[np.ndarray, np.nda
 def _diagnose(problem: StaticsProblem, structure: Structure, case: str, rank: int) -> tuple[str, tuple[int, ...]]:
     """Why the QP is infeasible: inconsistent loads, or the tendons that cannot reach alpha."""
     nx = problem.M.shape[1]
-    label = "with gravity" if case == GRAVITY else "without gravity"
-    eq = CASE_EQUATIONS[case]
     consistent = np.linalg.lstsq(problem.M, problem.b, rcond=None)[0]
     if np.linalg.norm(problem.M @ consistent - problem.b) > 1e-9 * max(1.0, np.linalg.norm(problem.b)):
-        free = structure.rigid_body_freedoms
-        return (
-            f"statics {label} ({eq}) infeasible: no equilibrium carries the loads"
-            + (f"; the supports leave {free} rigid-body motion(s) free" if free else ""),
-            (),
-        )
+        return _no_equilibrium(structure, case), ()
     # Elastic LP: min sum(s) s.t. M x = b, F_t + s >= alpha, s >= 0, over (x, s).
     n_t = problem.n_t
     I_t = np.eye(nx)[:n_t]
@@ -246,7 +258,22 @@ def _diagnose(problem: StaticsProblem, structure: Structure, case: str, rank: in
     )
     slack = z[nx:] if z is not None else np.zeros(n_t)
     short = tuple(int(i) for i in np.flatnonzero(slack > 1e-6 * problem.alpha))
-    states = nx - rank
+    return _short_message(structure, case, short, nx - rank, problem), short
+
+
+def _case_label(case: str) -> str:
+    return f"statics {'with gravity' if case == GRAVITY else 'without gravity'} ({CASE_EQUATIONS[case]})"
+
+
+def _no_equilibrium(structure: Structure, case: str) -> str:
+    """The message of loads that no equilibrium carries."""
+    free = structure.rigid_body_freedoms
+    return (f"{_case_label(case)} infeasible: no equilibrium carries the loads"
+            + (f"; the supports leave {free} rigid-body motion(s) free" if free else ""))
+
+
+def _short_message(structure: Structure, case: str, short: tuple[int, ...], states: int, problem: StaticsProblem) -> str:
+    """The message of an equilibrium that cannot have every tendon at alpha, naming the short tendons."""
     names = ", ".join(f"{i + 1} ({structure.tendons[i, 0] + 1}-{structure.tendons[i, 1] + 1})" for i in short[:8])
     more = f" and {len(short) - 8} more" if len(short) > 8 else ""
     alpha = np.min(structure.min_tendon_force)
@@ -255,12 +282,13 @@ def _diagnose(problem: StaticsProblem, structure: Structure, case: str, rank: in
         if states == 0 and not np.any(problem.b)
         else f"in the closest equilibrium tendons {names}{more} stay below alpha"
     )
-    return f"statics {label} ({eq}) infeasible: no equilibrium has every tendon force >= alpha ({alpha:.4g} N); {reason}", short
+    return f"{_case_label(case)} infeasible: no equilibrium has every tendon force >= alpha ({alpha:.4g} N); {reason}"
 
 
-def _conic_qp(P_diag, q, A_eq, b_eq, G, h) -> tuple[str, np.ndarray | None]:
-    """``min 1/2 x^T diag(P_diag) x + q^T x`` s.t. ``A_eq x = b_eq``, ``G x <= h``, with Clarabel.
+def _conic_qp(P, q, A_eq, b_eq, G, h) -> tuple[str, np.ndarray | None]:
+    """``min 1/2 x^T P x + q^T x`` s.t. ``A_eq x = b_eq``, ``G x <= h``, with Clarabel.
 
+    ``P`` is the diagonal (1-D) or the symmetric matrix; ``A_eq`` and ``G`` dense or sparse.
     Clarabel is called directly (its standard form ``A x + s = b``, ``s`` in
     zero x non-negative cones); a modelling layer would add more start-up time
     than these small, fixed-form problems take to solve. Returns the status
@@ -269,41 +297,70 @@ def _conic_qp(P_diag, q, A_eq, b_eq, G, h) -> tuple[str, np.ndarray | None]:
     import clarabel
     from scipy import sparse
 
-    A = sparse.csc_matrix(np.vstack([A_eq, G]))
+    if sparse.issparse(A_eq) or sparse.issparse(G):
+        A = sparse.vstack([sparse.csc_matrix(A_eq), sparse.csc_matrix(G)], format="csc")
+    else:
+        A = sparse.csc_matrix(np.vstack([A_eq, G]))
+    P = sparse.diags(P).tocsc() if np.ndim(P) == 1 else sparse.triu(sparse.csc_matrix(P), format="csc")
     b = np.concatenate([b_eq, h])
     cones = [clarabel.ZeroConeT(A_eq.shape[0]), clarabel.NonnegativeConeT(G.shape[0])]
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    solution = clarabel.DefaultSolver(sparse.diags(P_diag).tocsc(), q, A, b, cones, settings).solve()
+    solution = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
     status = str(solution.status)
     solved = status in ("Solved", "AlmostSolved", "SolverStatus.Solved", "SolverStatus.AlmostSolved")
     return status, np.asarray(solution.x) if solved else None
 
 
-def solve_statics(structure: Structure, case: str = GRAVITY, P: np.ndarray | None = None) -> StaticsSolution:
+def solve_statics(structure: Structure, case: str = GRAVITY, P: np.ndarray | None = None,
+                  method: str = "auto") -> StaticsSolution:
     """Element forces of ``structure`` at nodal positions ``P`` (default: the file's shape).
 
     ``case`` is ``"no_gravity"`` (Eq. 2.43-2.45) or ``"gravity"`` (Eq. 2.46-2.59).
+    ``method``: ``"dense"``, ``"sparse"`` (:mod:`tenscli.sparse_statics`: the QP over the
+    null space of M, polished with sparse KKT solves) or ``"auto"`` (sparse above
+    SPARSE_ABOVE unknowns); both give the same forces.
     An infeasible case is returned with ``feasible=False`` and a message naming
     the tendons involved; it is not raised.
     """
     if case not in CASE_EQUATIONS:
         raise ValueError(f"unknown statics case {case!r}")
+    if method not in ("auto", "dense", "sparse"):
+        raise ValueError(f"unknown statics method {method!r}")
     P = structure.nodes if P is None else np.asarray(P, dtype=float)
-    problem = statics_problem(structure, P, case)
+    sparse = uses_sparse(structure) if method == "auto" else method == "sparse"
+    problem = statics_problem(structure, P, case, sparse=sparse)
     nx = problem.M.shape[1]
-    rank = int(np.linalg.matrix_rank(problem.M))
-    G = -np.eye(nx)[: problem.n_t]  # -F_t <= -alpha
-    status, x = _conic_qp(2.0 * problem.weights, np.zeros(nx), problem.M, problem.b, G, -problem.alpha)
     n_t, n_b = problem.n_t, problem.n_b
     nan_t, nan_b = np.full(n_t, np.nan), np.full(n_b, np.nan)
-    if x is None:
-        message, short = _diagnose(problem, structure, case, rank)
+
+    def infeasible(status, message, short, states):
         return StaticsSolution(
             case, False, status, message, nan_t, nan_b, np.full(structure.supported.shape, np.nan),
-            float("nan"), float("nan"), np.zeros(n_t, bool), nan_t, float("nan"), short, nx - rank,
+            float("nan"), float("nan"), np.zeros(n_t, bool), nan_t, float("nan"), short, states,
         )
-    xs, active, mu, kkt = _polish(problem, x)
+
+    if sparse:
+        from tenscli import sparse_statics
+
+        N = sparse_statics._cached_null_space(problem.M)
+        rank = nx - N.shape[1]
+        x_p, residual = sparse_statics.particular_solution(problem.M, problem.b)
+        if residual > 1e-9:
+            return infeasible("infeasible", _no_equilibrium(structure, case), (), nx - rank)
+        status, x = sparse_statics.reduced_qp(problem, N, x_p)
+        if x is None:
+            short = sparse_statics.short_tendons(problem, N, x_p)
+            return infeasible(status, _short_message(structure, case, short, nx - rank, problem), short, nx - rank)
+        xs, active, mu, kkt = sparse_statics.polish(problem, x, ACTIVE_RTOL)
+    else:
+        rank = int(np.linalg.matrix_rank(problem.M))
+        G = -np.eye(nx)[: problem.n_t]  # -F_t <= -alpha
+        status, x = _conic_qp(2.0 * problem.weights, np.zeros(nx), problem.M, problem.b, G, -problem.alpha)
+        if x is None:
+            message, short = _diagnose(problem, structure, case, rank)
+            return infeasible(status, message, short, nx - rank)
+        xs, active, mu, kkt = _polish(problem, x)
     xs[np.flatnonzero(active)] = problem.alpha[active]  # held at alpha by the KKT system; drop rounding
     forces = xs * problem.scale
     residual = problem.M @ xs - problem.b

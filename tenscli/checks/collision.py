@@ -30,6 +30,44 @@ from dataclasses import dataclass
 import numpy as np
 
 
+#: Above this many elements :func:`collisions` checks only the pairs its broad phase finds near.
+BROAD_PHASE_ABOVE = 300
+#: The broad phase cuts the elements into about this many pieces per element (on average).
+PIECES_PER_ELEMENT = 40
+
+
+def near_pairs(P: np.ndarray, elements: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, float]:
+    """Broad phase: the element pairs sharing no node whose segments may be closer than ``watch``.
+
+    Every element is cut into pieces of length <= l (l: the total length over
+    PIECES_PER_ELEMENT times the element count); two pieces whose points lie within
+    r1 + r2 of each other have midpoints within l + r1 + r2, so a k-d tree query of
+    radius ``watch = l + 2 max(r)`` over the midpoints finds every pair with
+    distance <= l (and so every colliding pair). Returns the pairs ``(k, 2)``, a < b,
+    and ``watch`` [m]: the pairs left out are farther apart than l.
+    """
+    from scipy.spatial import cKDTree
+
+    elements = np.asarray(elements, dtype=int).reshape(-1, 2)
+    a, b = P[elements[:, 0]], P[elements[:, 1]]
+    lengths = np.linalg.norm(b - a, axis=1)
+    piece = float(lengths.sum()) / (PIECES_PER_ELEMENT * elements.shape[0])
+    counts = np.maximum(1, np.ceil(lengths / piece).astype(int))
+    owner = np.repeat(np.arange(elements.shape[0]), counts)
+    first = np.cumsum(counts) - counts
+    s = (np.arange(owner.size) - first[owner] + 0.5) / counts[owner]  # piece midpoints along each element
+    mid = a[owner] + s[:, None] * (b - a)[owner]
+    watch = piece + 2.0 * float(np.max(radii))
+    hits = cKDTree(mid).query_pairs(watch, output_type="ndarray")
+    n_e = elements.shape[0]
+    e = np.sort(owner[hits], axis=1)
+    key = np.unique(e[e[:, 0] != e[:, 1]] @ np.array([n_e, 1], dtype=np.int64))
+    e = np.column_stack([key // n_e, key % n_e])
+    ea, eb = elements[e[:, 0]], elements[e[:, 1]]
+    shared = (ea[:, :1] == eb).any(axis=1) | (ea[:, 1:] == eb).any(axis=1)
+    return e[~shared], piece
+
+
 def candidate_pairs(elements: np.ndarray) -> np.ndarray:
     """All element pairs (a < b, 0-based) that share no node. Shape ``(n_pairs, 2)``."""
     elements = np.asarray(elements, dtype=int).reshape(-1, 2)
@@ -121,8 +159,16 @@ def element_segments(P: np.ndarray, elements: np.ndarray, pairs: np.ndarray):
 
 
 def collisions(P: np.ndarray, elements: np.ndarray, radii: np.ndarray) -> CollisionReport:
-    """Procedure 1: the distance of every pair not sharing a node, and which pairs collide."""
-    pairs = candidate_pairs(elements)
+    """Procedure 1: the distance of every pair not sharing a node, and which pairs collide.
+
+    Above BROAD_PHASE_ABOVE elements only the pairs of :func:`near_pairs` are measured:
+    every colliding pair is among them, and the pairs left out are farther apart
+    than its piece length.
+    """
+    if len(elements) > BROAD_PHASE_ABOVE:
+        pairs, _ = near_pairs(P, elements, radii)
+    else:
+        pairs = candidate_pairs(elements)
     if pairs.size == 0:
         empty = np.zeros(0)
         return CollisionReport(pairs.reshape(0, 2), empty, empty, np.zeros(0, bool))

@@ -37,15 +37,28 @@ def bar_jacobians(
 ) -> list[np.ndarray]:
     """J_b for each bar: rows are the tendons attached to the bar, columns the bar's free coordinates.
 
-    ``supported`` (n_nodes, dim) bool marks fixed coordinates (default: none).
+    ``supported`` (n_nodes, dim) bool marks fixed coordinates (default: none). The rows of
+    bar (i, j) are those of the length Jacobian (Eq. 3.4-3.5): -u_e at a tendon's start
+    node, +u_e at its end; the tendons at each node come from a node-to-tendon index,
+    so the cost is linear in the structure's size.
     """
     n, dim = P.shape
-    J = length_jacobian(P, tendons).reshape(len(tendons), n, dim)
+    tendons = np.asarray(tendons, dtype=int).reshape(-1, 2)
+    t = P[tendons[:, 1]] - P[tendons[:, 0]]
+    u = t / np.linalg.norm(t, axis=1, keepdims=True)
     free = np.ones((n, dim), bool) if supported is None else ~np.asarray(supported, bool)
+    ends = tendons.reshape(-1)
+    order = np.argsort(ends, kind="stable")
+    starts = np.searchsorted(ends[order], np.arange(n + 1))
+    at_node = [order[starts[k]:starts[k + 1]] // 2 for k in range(n)]
     out = []
     for i, j in bars:
-        rows = np.flatnonzero(np.any(np.isin(tendons, (i, j)), axis=1))
-        out.append(np.hstack([J[rows, i, :][:, free[i]], J[rows, j, :][:, free[j]]]))
+        rows = np.union1d(at_node[i], at_node[j])
+        blocks = []
+        for node in (i, j):
+            sign = (tendons[rows, 1] == node).astype(float) - (tendons[rows, 0] == node)
+            blocks.append((sign[:, None] * u[rows])[:, free[node]])
+        out.append(np.hstack(blocks))
     return out
 
 
@@ -54,15 +67,19 @@ def manipulability(
 ) -> Manipulability:
     """Minimum singular value and condition number of every bar's Jacobian (Section 3.1)."""
     dim = P.shape[1]
-    smin, smax, count = [], [], []
-    for Jb in bar_jacobians(P, tendons, bars, supported):
-        s = np.linalg.svd(Jb, compute_uv=False) if Jb.size else np.zeros(0)
-        full = np.zeros(Jb.shape[1])
-        full[: s.size] = s[: Jb.shape[1]]
-        smin.append(full.min())
-        smax.append(full.max())
-        count.append(Jb.shape[0])
-    smin, smax = np.array(smin), np.array(smax)
+    Js = bar_jacobians(P, tendons, bars, supported)
+    smin, smax = np.zeros(len(Js)), np.zeros(len(Js))
+    shapes: dict[tuple[int, int], list[int]] = {}
+    for b, Jb in enumerate(Js):
+        shapes.setdefault(Jb.shape, []).append(b)
+    for (rows, cols), members in shapes.items():  # one batched SVD per matrix shape
+        if rows == 0 or cols == 0:
+            continue
+        s = np.linalg.svd(np.stack([Js[b] for b in members]), compute_uv=False)
+        full = np.zeros((len(members), cols))
+        full[:, : s.shape[1]] = s[:, :cols]
+        smin[members], smax[members] = full.min(axis=1), full.max(axis=1)
+    count = [Jb.shape[0] for Jb in Js]
     tol = 2 * dim * np.finfo(float).eps * np.maximum(smax, 1e-300) * 10
     singular = smin <= tol
     with np.errstate(divide="ignore"):

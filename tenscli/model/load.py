@@ -37,8 +37,26 @@ class LoadedSpec:
     sha256: str
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """A safe loader that rejects a key given twice in one mapping (PyYAML keeps the last silently)."""
+class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """A safe loader that rejects a key given twice in one mapping (PyYAML keeps the last silently).
+
+    LibYAML's parser (``CSafeLoader``) where PyYAML has it: the pure-Python parser takes
+    tens of seconds for a 10,000-bar file.
+    """
+
+
+class _Tree:
+    """The YAML node tree of a text (for line numbers), composed only when an error needs one."""
+
+    def __init__(self, text: str):
+        self.text = text
+        self._root: yaml.Node | None = None
+
+    @property
+    def root(self) -> yaml.Node | None:
+        if self._root is None:
+            self._root = yaml.compose(self.text, Loader=_UniqueKeyLoader)
+        return self._root
 
 
 def _construct_unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
@@ -158,8 +176,8 @@ def _describe(error: dict[str, Any], root_model: type[BaseModel] = StructureSpec
     return loc, message
 
 
-def _error(path: str, root: yaml.Node | None, loc: Loc, message: str) -> StructureError:
-    line = _line_of(root, loc) if loc else None
+def _error(path: str, tree: _Tree, loc: Loc, message: str) -> StructureError:
+    line = _line_of(tree.root, loc) if loc else None
     where = f"{path}:{line}" if line else path
     field = format_loc(loc)
     return StructureError(f"{where}: {field}: {message}" if field else f"{where}: {message}")
@@ -178,10 +196,10 @@ def _read(path: str | Path | Input, what: str) -> tuple[str, str, str]:
         raise StructureError(f"{source.name}: not a UTF-8 text file") from None
 
 
-def _parse(text: str, path: str, model: type[BaseModel], what: str) -> tuple[Any, yaml.Node]:
-    """YAML text -> validated ``model`` instance and the YAML node tree (for line numbers)."""
+def _parse(text: str, path: str, model: type[BaseModel], what: str) -> tuple[Any, _Tree]:
+    """YAML text -> validated ``model`` instance and the YAML node tree (for line numbers, composed lazily)."""
+    root = _Tree(text)
     try:
-        root = yaml.compose(text, Loader=_UniqueKeyLoader)
         data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)

@@ -67,44 +67,7 @@ def check_topology(spec: StructureSpec) -> None:
         raise TopologyProblem(("nodes", bad), f"node {bad + 1}: coordinates must be finite numbers")
     size = float(np.max(np.ptp(P, axis=0))) or 1.0
 
-    seen: dict[frozenset, str] = {}
-    bar_of_node: dict[int, int] = {}
-    for key, kind, materials_default, section_default, sections in (
-        ("tendons", "tendon", spec.defaults.tendon_material, spec.defaults.tendon_section, spec.tendon_sections),
-        ("bars", "bar", spec.defaults.bar_material, spec.defaults.bar_section, spec.bar_sections),
-    ):
-        for k, element in enumerate(getattr(spec, key)):
-            a, b = element.nodes
-            label = _element_label(kind, k, (a, b))
-            loc = (key, k)
-            for node in (a, b):
-                if not 1 <= node <= n:
-                    raise TopologyProblem(loc + ("nodes",), f"{label}: node {node} is out of range; the structure has {n} nodes")
-            if a == b:
-                raise TopologyProblem(loc + ("nodes",), f"{label}: an element from node {a} to itself")
-            pair = frozenset((a, b))
-            if pair in seen:
-                raise TopologyProblem(loc + ("nodes",), f"{label}: duplicates {seen[pair]}")
-            seen[pair] = label
-            if np.linalg.norm(P[b - 1] - P[a - 1]) <= COINCIDENT_RTOL * size:
-                raise TopologyProblem(loc + ("nodes",), f"{label}: zero length (nodes {a} and {b} coincide)")
-            _pick(element.material, materials_default, spec.materials, "material", loc, label)
-            _pick(element.section, section_default, sections, f"{kind} section", loc, label)
-            if kind == "bar":
-                for node in (a, b):
-                    if node in bar_of_node:
-                        other = bar_of_node[node]
-                        raise TopologyProblem(
-                            loc + ("nodes",),
-                            f"{label}: node {node} is also on bar {other + 1}; bars may not share nodes "
-                            "in a Class 1 structure",
-                        )
-                    bar_of_node[node] = k
-    for i in range(n):
-        if i + 1 not in bar_of_node:
-            raise TopologyProblem(
-                ("nodes", i), f"node {i + 1} is on no bar; every node of a Class 1 structure is a bar end (Section 2.2.1)"
-            )
+    _check_elements(spec, P, size)
     from scipy.spatial import cKDTree
 
     close = sorted(cKDTree(P).query_pairs(COINCIDENT_RTOL * size))
@@ -140,6 +103,94 @@ def check_topology(spec: StructureSpec) -> None:
             raise TopologyProblem(loc, f"'{name}' is fixed by a support and cannot be controlled")
     if spec.gravity is not None and len(spec.gravity) != dim:
         raise TopologyProblem(("gravity",), f"expected {dim} components for a {dim}-D structure, got {len(spec.gravity)}")
+
+
+def _check_elements(spec: StructureSpec, P: np.ndarray, size: float) -> None:
+    """The element rules, in file order (tendons, then bars; per element: range, self-loop, duplicate,
+    zero length, material, section, bars sharing a node), as vectorised screens.
+
+    Each screen finds its first offending element; the earliest of those is reported, with the
+    message the element-by-element reading would give.
+    """
+    n = P.shape[0]
+    groups = (("tendons", "tendon", spec.defaults.tendon_material, spec.defaults.tendon_section, spec.tendon_sections),
+              ("bars", "bar", spec.defaults.bar_material, spec.defaults.bar_section, spec.bar_sections))
+    pairs = [np.array([e.nodes for e in getattr(spec, key)], dtype=np.int64).reshape(-1, 2) for key, *_ in groups]
+    offsets = (0, pairs[0].shape[0])
+    every = np.vstack(pairs)
+    problems: list[tuple[int, int, tuple, str]] = []  # (element, rule, loc, message)
+
+    def label(g: int) -> tuple[str, tuple, str]:
+        which = int(g >= offsets[1])
+        key, kind = groups[which][:2]
+        k = g - offsets[which]
+        a, b = every[g]
+        return _element_label(kind, k, (int(a), int(b))), (key, k), kind
+
+    def first(mask: np.ndarray, rule: int, message) -> None:
+        hits = np.flatnonzero(mask)
+        if hits.size:
+            g = int(hits[0])
+            text, loc, _ = label(g)
+            problems.append((g, rule, loc + ("nodes",), f"{text}: {message(g)}"))
+
+    out = (every < 1) | (every > n)
+    first(out.any(axis=1), 0, lambda g: f"node {int(every[g][out[g]][0])} is out of range; the structure has {n} nodes")
+    valid = ~out.any(axis=1)
+    first(valid & (every[:, 0] == every[:, 1]), 1, lambda g: f"an element from node {every[g, 0]} to itself")
+    key = np.sort(every, axis=1)
+    order = np.lexsort((np.arange(every.shape[0]), key[:, 1], key[:, 0]))
+    same = np.zeros(every.shape[0], bool)
+    same[order[1:]] = np.all(key[order[1:]] == key[order[:-1]], axis=1)
+    earlier = np.empty(every.shape[0], np.int64)
+    if order.size:  # the first element of each run of equal pairs
+        run_start = np.maximum.accumulate(np.where(~same[order], np.arange(order.size), 0))
+        earlier[order] = order[run_start]
+    first(same & valid, 2, lambda g: f"duplicates {label(int(earlier[g]))[0]}")
+    safe = np.where(valid[:, None], every - 1, 0)
+    lengths = np.linalg.norm(P[safe[:, 1]] - P[safe[:, 0]], axis=1)
+    first(valid & (every[:, 0] != every[:, 1]) & (lengths <= COINCIDENT_RTOL * size), 3,
+          lambda g: f"zero length (nodes {every[g, 0]} and {every[g, 1]} coincide)")
+    for which, (key_name, kind, material_default, section_default, sections) in enumerate(groups):
+        records = getattr(spec, key_name)
+        named = {k for k, e in enumerate(records) if e.material is not None or e.section is not None}
+        for attr in ("material", "section"):  # the first element that uses each default stands for all of them
+            k = next((k for k, e in enumerate(records) if getattr(e, attr) is None), None)
+            if k is not None:
+                named.add(k)
+        for k in sorted(named):
+            e = records[k]
+            g = offsets[which] + k
+            text, loc, _ = label(g)
+            for rule, (what, default, table) in ((4, ("material", material_default, spec.materials)),
+                                                 (5, (f"{kind} section", section_default, sections))):
+                try:
+                    _pick(e.material if rule == 4 else e.section, default, table, what, loc, text)
+                except TopologyProblem as exc:
+                    problems.append((g, rule, exc.loc, exc.message))
+    bars = pairs[1]
+    flat = bars.reshape(-1)
+    order = np.argsort(flat, kind="stable")
+    repeated = np.zeros(flat.size, bool)
+    repeated[order[1:]] = flat[order[1:]] == flat[order[:-1]]
+    if repeated.any():
+        j = int(np.flatnonzero(repeated)[0])
+        node = int(flat[j])
+        other = int(np.flatnonzero(flat == node)[0]) // 2
+        text, loc, _ = label(offsets[1] + j // 2)
+        problems.append((offsets[1] + j // 2, 6, loc + ("nodes",), f"{text}: node {node} is also on bar {other + 1}; "
+                         "bars may not share nodes in a Class 1 structure"))
+    if problems:
+        _, _, loc, message = min(problems, key=lambda p: (p[0], p[1]))
+        raise TopologyProblem(loc, message)
+    on_bar = np.zeros(n + 1, bool)
+    on_bar[flat] = True
+    missing = np.flatnonzero(~on_bar[1:])
+    if missing.size:
+        i = int(missing[0])
+        raise TopologyProblem(
+            ("nodes", i), f"node {i + 1} is on no bar; every node of a Class 1 structure is a bar end (Section 2.2.1)"
+        )
 
 
 @dataclass(frozen=True, eq=False)

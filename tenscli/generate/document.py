@@ -1,0 +1,72 @@
+"""Writing a structure file from arrays: the YAML text that ``tenscli generate`` and ``formfind`` emit.
+
+The text is written directly (one flow list per line, a 1-based number in a comment)
+rather than through a YAML emitter: PyYAML's emitter is pure Python and takes
+seconds for a 10,000-bar file. Floats are written with :func:`repr`, the shortest
+string that reads back as the same double, so a generated file round-trips exactly.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StructureDocument:
+    """A structure file's content: arrays (0-based nodes) plus the small mappings of the format.
+
+    ``nodes (n_nodes, dim)`` [m], ``tendons (n_t, 2)``, ``bars (n_b, 2)``; ``header`` lines become
+    the file's leading comment (how it was made); ``extra`` holds further top-level keys
+    (``materials``, ``bar_sections``, ``integrity``, ...) as plain data.
+    """
+
+    name: str
+    description: str
+    nodes: np.ndarray
+    tendons: np.ndarray
+    bars: np.ndarray
+    extra: dict[str, Any]
+    header: tuple[str, ...] = ()
+    supports: tuple[tuple[int, tuple[str, ...]], ...] = field(default_factory=tuple)
+
+
+def _number(value: float) -> str:
+    value = float(value)
+    return repr(0.0 if value == 0.0 else value)  # no '-0.0' in files
+
+
+def _flow(value: Any) -> str:
+    """A small value as YAML flow text (JSON is valid YAML flow syntax)."""
+    if isinstance(value, float):
+        return _number(value)
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {_flow(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_flow(v) for v in value) + "]"
+    return json.dumps(value)
+
+
+def structure_yaml(doc: StructureDocument) -> str:
+    """The YAML text of ``doc`` (a structure file that ``tenscli validate`` accepts)."""
+    dim = doc.nodes.shape[1]
+    out = [f"# {line}" if line else "#" for line in doc.header]
+    out += [f"name: {json.dumps(doc.name)}", f"description: {json.dumps(doc.description)}", f"dimension: {dim}",
+            "nodes:            # [m]"]
+    out += [f"  - [{', '.join(_number(c) for c in p)}]   # {i + 1}" for i, p in enumerate(doc.nodes)]
+    for key, rows in (("tendons", doc.tendons), ("bars", doc.bars)):
+        out.append(f"{key}:")
+        out += [f"  - [{a + 1}, {b + 1}]   # {k + 1}" for k, (a, b) in enumerate(np.asarray(rows, int))]
+    if doc.supports:
+        out.append("supports:")
+        out += [f"  - {{node: {node + 1}, fixed: [{', '.join(fixed)}]}}" for node, fixed in doc.supports]
+    for key, value in doc.extra.items():
+        if isinstance(value, dict) and value and all(isinstance(v, dict) for v in value.values()):
+            out.append(f"{key}:")
+            out += [f"  {k}: {_flow(v)}" for k, v in value.items()]
+        else:
+            out.append(f"{key}: {_flow(value)}")
+    return "\n".join(out) + "\n"

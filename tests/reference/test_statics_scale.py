@@ -1,0 +1,168 @@
+"""Statics at size (issue 13): the sparse path against analytic self-stress and against the dense path.
+
+Expected values come from two independent computations: the regular n-prism's
+self-stress from the equilibrium of one bottom and one top node (solved here, in
+the test), and the dense statics of :mod:`tenscli.statics` (SVD least squares).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.conftest import STRUCTURES, load, run_cli
+
+
+def _node_force_densities(P, tendons, bars, node):
+    """Force densities (ring, vertical, bar) that balance ``node`` of a regular prism, ring = 1.
+
+    The node has two ring tendons, one vertical and one bar: sum_e q_e (p_other - p_node) = 0
+    is 3 equations in the 3 family densities (the two rings share q by symmetry).
+    """
+    columns = {"ring": np.zeros(3), "vertical": np.zeros(3), "bar": np.zeros(3)}
+    n = len(bars)
+    for k, (a, b) in enumerate(tendons):
+        if node in (a, b):
+            other = b if a == node else a
+            family = "ring" if k < 2 * n else "vertical"
+            columns[family] += P[other] - P[node]
+    for a, b in bars:
+        if node in (a, b):
+            columns["bar"] += P[b if a == node else a] - P[node]
+    A = np.column_stack([columns["ring"], columns["vertical"], columns["bar"]])
+    _, s, vt = np.linalg.svd(A)
+    assert s[-1] < 1e-12 * s[0]  # the node is in equilibrium for exactly one ratio
+    q = vt[-1]
+    return q / q[0]
+
+
+def test_prism_1000_matches_the_analytic_self_stress(tmp_path):
+    # The acceptance structure: radius 2 m, height 1 m, bars 2.5/2.0 mm, tendons 0.1 mm, alpha = 1 N, no collision check.
+    from tenscli.artifacts import read_artifact
+    from tenscli.generate.families import prism_force_densities
+
+    yaml_path, out = tmp_path / "prism1000.yaml", tmp_path / "statics.h5"
+    made = run_cli("generate", "prism", "n=1000", "radius=2", "height=1", "bar_radius=2.5e-3", "bar_inner_ratio=0.8",
+                   "tendon_radius=1e-4", "alpha=1", "collision=false", "-o", yaml_path)
+    assert made.returncode == 0, made.stderr
+    result = run_cli("statics", yaml_path, "-o", out, "-q")
+    assert result.returncode == 0, result.stderr
+    art = read_artifact(out, "statics")
+    P = art.data["structure/nodes"]
+    tendons, bars = art.data["structure/tendons"] - 1, art.data["structure/bars"] - 1
+    n = len(bars)
+    q_bottom = _node_force_densities(P, tendons, bars, 0)
+    q_top = _node_force_densities(P, tendons, bars, n)
+    np.testing.assert_allclose(q_bottom, q_top, rtol=1e-10)
+    ring, vertical, bar = prism_force_densities(n)
+    np.testing.assert_allclose(q_bottom, [1.0, vertical / ring, bar / ring], rtol=1e-10)
+    lengths = np.concatenate([art.data["lengths/tendons"], art.data["lengths/bars"]])
+    q = np.concatenate([np.full(2 * n, q_bottom[0]), np.full(n, q_bottom[1]), np.full(n, q_bottom[2])])
+    exact = q * lengths
+    exact /= exact[: 3 * n].min()  # the weakest tendon at alpha = 1 N
+    for case in ("no_gravity", "gravity"):
+        forces = np.concatenate([art.data[f"statics/{case}/tendon_forces"], art.data[f"statics/{case}/bar_forces"]])
+        assert np.max(np.abs(forces - exact)) <= 1e-10 * np.max(np.abs(exact))
+        assert art.data[f"statics/{case}/equilibrium_residual"] <= 1e-12
+
+
+CASES = ["thesis2d", "tower3d", "prism3d", "cross2d"]
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_sparse_and_dense_paths_agree_on_the_shipped_structures(name):
+    from tenscli.statics import GRAVITY, NO_GRAVITY, solve_statics
+
+    s = load(name)
+    for case in (NO_GRAVITY, GRAVITY):
+        dense, sparse = solve_statics(s, case, method="dense"), solve_statics(s, case, method="sparse")
+        assert dense.feasible and sparse.feasible
+        scale = np.max(np.abs(dense.forces))
+        assert np.max(np.abs(sparse.forces - dense.forces)) <= 1e-9 * scale
+        assert np.max(np.abs(sparse.reactions - dense.reactions)) <= 1e-9 * scale
+        assert sparse.self_stress_states == dense.self_stress_states
+        assert np.array_equal(sparse.active, dense.active)
+        assert sparse.equilibrium_residual <= 1e-12 and sparse.kkt_residual <= 1e-9
+
+
+def test_sparse_and_dense_paths_agree_on_a_generated_prism():
+    from tenscli.generate.stage import _structure, generate
+    from tenscli.statics import GRAVITY, solve_statics
+
+    s = _structure(generate("prism", {"n": 60, "radius": 1.0, "height": 0.8, "tendon_radius": 2e-4, "collision": False}))
+    dense, sparse = solve_statics(s, GRAVITY, method="dense"), solve_statics(s, GRAVITY, method="sparse")
+    assert np.max(np.abs(sparse.forces - dense.forces)) <= 1e-9 * np.max(np.abs(dense.forces))
+    assert sparse.self_stress_states == dense.self_stress_states == 1
+
+
+def test_infeasible_sparse_case_names_the_tendons():
+    # The prism off its stable twist has no self-stress: both paths say so, with the same message.
+    from tenscli.generate.stage import _structure, generate
+    from tenscli.statics import NO_GRAVITY, solve_statics
+
+    s = _structure(generate("prism", {"n": 20, "bar_radius": 5e-3, "collision": False}))
+    P = s.nodes.copy()
+    P[20:] = P[20:] @ np.array([[np.cos(0.1), -np.sin(0.1), 0], [np.sin(0.1), np.cos(0.1), 0], [0, 0, 1]]).T
+    dense, sparse = solve_statics(s, NO_GRAVITY, P, method="dense"), solve_statics(s, NO_GRAVITY, P, method="sparse")
+    assert not dense.feasible and not sparse.feasible
+    assert sparse.self_stress_states == dense.self_stress_states == 0
+    assert sparse.message == dense.message and "no state of self-stress" in sparse.message
+
+
+def test_broad_phase_finds_every_near_pair():
+    # All pairs against the broad phase on a 150-prism (600 elements) with thick tendons that touch.
+    from tenscli.checks.collision import candidate_pairs, collisions, element_segments, near_pairs, segment_distances
+    from tenscli.generate.families import Prism
+
+    g = Prism(n=150, radius=1.0, height=1.0).build()
+    elements = np.vstack([g.tendons, g.bars])
+    radii = np.concatenate([np.full(len(g.tendons), 4e-3), np.full(150, 1e-2)])
+    every = candidate_pairs(elements)
+    d, _ = segment_distances(*element_segments(g.nodes, elements, every))
+    near, piece = near_pairs(g.nodes, elements, radii)
+    found = {tuple(p) for p in near}
+    assert {tuple(p) for p in every[d <= piece]} <= found
+    colliding = d - radii[every[:, 0]] - radii[every[:, 1]] < 0
+    report = collisions(g.nodes, elements, radii)
+    assert colliding.any()
+    assert {tuple(p) for p in every[colliding]} == {tuple(p) for p in report.pairs[report.colliding]}
+
+
+def test_generated_prism_3_is_the_shipped_prism():
+    from tenscli.generate.families import Prism
+
+    g = Prism(n=3, radius=0.15, height=0.3).build()
+    shipped = load("prism3d")
+    np.testing.assert_allclose(g.nodes, shipped.nodes, rtol=0, atol=1e-15)
+    assert np.array_equal(g.tendons, shipped.tendons) and np.array_equal(g.bars, shipped.bars)
+
+
+@pytest.mark.parametrize("n", [3, 12, 100])
+def test_generated_prisms_pass_statics(n, tmp_path):
+    out = tmp_path / "p.yaml"
+    made = run_cli("generate", "prism", f"n={n}", f"radius={0.15 * max(1, n / 12)}", "tendon_radius=5e-4", "-o", out)
+    assert made.returncode == 0, made.stderr
+    result = run_cli("statics", out, "--json", "-q")
+    assert result.returncode == 0, result.stderr  # feasible, within limits, no collision
+    import json
+
+    summary = json.loads(result.stdout)
+    assert summary["cases"]["gravity"]["states_of_self_stress"] == 1
+    assert max(b["utilisation [1]"] for b in summary["bars"]) <= 0.5 + 1e-12  # the sizing rule
+
+
+@pytest.mark.parametrize("args, name", [(["n=2"], "n"), (["radius=-1"], "radius"), (["m=3"], "m"),
+                                        (["n=ten"], "n"), (["nonsense"], "nonsense")])
+def test_bad_generator_parameters(args, name, tmp_path):
+    out = tmp_path / "p.yaml"
+    result = run_cli("generate", "prism", *args, "-o", out)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tenscli: error: generate") and name in lines[0]
+    assert not out.exists()
+
+
+def test_colliding_generated_prism_is_infeasible(tmp_path):
+    out = tmp_path / "p.yaml"
+    result = run_cli("generate", "prism", "n=200", "radius=0.3", "-o", out)
+    assert result.returncode == 3 and "collide" in result.stderr and not out.exists()

@@ -86,6 +86,8 @@ def main() -> None:
         row(f"statics {name}: analyse_statics (warm)", 10, timed(lambda: analyse_statics(structure), 10))
         row(f"statics {name}: tenscli statics (process)", 3, timed(lambda: process("statics", str(path), "-q"), 3))
 
+    scaling_figures(row)
+
     thesis = Structure.from_spec(load_structure(STRUCTURES / "thesis2d.yaml").spec)
     steps = timed(lambda: run_plan(thesis, thesis.spec.plan, whole_trajectory=False), 3)
     row("plan thesis2d, 53 points, step by step", 3, steps, 5.0, f"{steps / 52 * 1e3:.0f} ms/step")
@@ -109,6 +111,37 @@ def main() -> None:
     dynamics_figures(thesis, thesis_plan, row)
     mujoco_figures(thesis, thesis_plan, row)
     print("ratio = median / target; below 1 meets the target.")
+
+
+def scaling_figures(row) -> None:
+    """Statics of regular n-prisms (radius 2 m, height 1 m, alpha 1 N, collision off) at 10..10,000 bars:
+    ``tenscli statics`` processes, the in-process statics of both cases, and the fitted exponent of
+    time against n from 1,000 to 10,000 (issue 13)."""
+    import tempfile
+
+    import numpy as np
+
+    from tenscli.generate.document import structure_yaml
+    from tenscli.generate.stage import generate
+    from tenscli.model.load import load_structure
+    from tenscli.model.structure import Structure
+    from tenscli.statics import GRAVITY, NO_GRAVITY, solve_statics
+
+    sizes, procs, solves = (10, 100, 1000, 3000, 10000), [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            path = Path(tmp) / f"prism{n}.yaml"
+            path.write_text(structure_yaml(generate("prism", {"n": n, "radius": 2, "height": 1, "bar_radius": 2.5e-3,
+                                                              "bar_inner_ratio": 0.8, "tendon_radius": 1e-4, "alpha": 1,
+                                                              "collision": False})))
+            s = Structure.from_spec(load_structure(path).spec)
+            solves.append(timed(lambda: [solve_statics(s, case) for case in (NO_GRAVITY, GRAVITY)], 1))
+            procs.append(timed(lambda: process("statics", str(path), "-q"), 1))
+            row(f"statics {n}-prism: tenscli statics (process)", 1, procs[-1], 1.5 if n == 1000 else 6.0 if n == 10000 else None,
+                f"both QPs in-process {solves[-1]:.3f} s")
+    for label, t in (("process", procs), ("both QPs", solves)):
+        exponent = np.log(t[-1] / t[2]) / np.log(sizes[-1] / sizes[2])
+        print(f"  growth exponent 1,000 -> 10,000 bars, {label}: n^{exponent:.2f} (target <= 1.2)")
 
 
 def _operating_points(plan_result):

@@ -49,7 +49,7 @@ CASE_EQUATIONS = {NO_GRAVITY: "Eq. (2.43)-(2.45)", GRAVITY: "Eq. (2.46)-(2.59)"}
 ACTIVE_RTOL = 1e-6
 #: Problems with more unknowns (element forces and reactions) than this use the sparse path
 #: (:mod:`tenscli.sparse_statics`); below it dense linear algebra is faster.
-SPARSE_ABOVE = 600
+SPARSE_ABOVE = 100
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,22 @@ def _fmt(value, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
+#: Element tables longer than this show only the TABLE_TOP most utilised elements (the rest: --json, the artifact).
+TABLE_ALL = 50
+TABLE_TOP = 10
+
+
+def _most_utilised(rows: list[dict], kind: str) -> tuple[list[dict], str]:
+    """All rows of a short table; of a long one the TABLE_TOP most utilised, and a line saying so."""
+    if len(rows) <= TABLE_ALL:
+        return rows, ""
+    top = sorted(rows, key=lambda r: -1.0 if r["utilisation [1]"] is None else r["utilisation [1]"], reverse=True)[:TABLE_TOP]
+    return top, f"  ... the {TABLE_TOP} most utilised of {len(rows)} {kind}s; --json or the artifact has every one"
+
+
 def format_statics(summary: dict) -> str:
-    """The compact statics report: cases, governing limit, per-element table, reactions, checks."""
+    """The compact statics report: cases, governing limit, per-element table (the most utilised
+    elements of a large structure), reactions, checks."""
     s = summary
     lines = [
         f"{s['structure']}: {s['dimension']}-D, {s['nodes']} nodes, {s['tendons_count']} tendons, {s['bars_count']} bars; "
@@ -22,15 +36,18 @@ def format_statics(summary: dict) -> str:
         lines.append(f"  governing: {g['element']}, {g['limit']}, utilisation {g['utilisation [1]']:.3f}")
     lines.append("")
     lines.append(f"  {'tendon':>6} {'nodes':>7} {'F_t [N]':>10} {'F_t,no g [N]':>12} {'L_t [m]':>9} {'L_t0 [m]':>11} {'util':>6}")
-    for t in s["tendons"]:
+    tendons, note = _most_utilised(s["tendons"], "tendon")
+    for t in tendons:
         nodes = f"{t['nodes'][0]}-{t['nodes'][1]}"
         lines.append(
             f"  {t['tendon']:>6} {nodes:>7} {_fmt(t['force [N]'], '10.2f')} {_fmt(t['force_no_gravity [N]'], '12.2f')} "
             f"{t['length [m]']:9.5f} {_fmt(t['rest_length [m]'], '11.7f')} {_fmt(t['utilisation [1]'], '6.3f')}"
         )
+    lines += [note] if note else []
     lines.append("")
     lines.append(f"  {'bar':>6} {'nodes':>7} {'F_b [N]':>10} {'F_b,no g [N]':>12} {'L_b [m]':>9} {'util':>6} {'limit':>8} {'cond':>8}")
-    for b in s["bars"]:
+    bars, note = _most_utilised(s["bars"], "bar")
+    for b in bars:
         nodes = f"{b['nodes'][0]}-{b['nodes'][1]}"
         cond = b["condition_number [1]"]
         lines.append(
@@ -38,12 +55,14 @@ def format_statics(summary: dict) -> str:
             f"{b['length [m]']:9.5f} {_fmt(b['utilisation [1]'], '6.3f')} {b['governing_limit'] or '-':>8} "
             f"{'singular' if cond is None else format(cond, '8.3f'):>8}"
         )
+    lines += [note] if note else []
     if s["reactions"]:
         lines.append("")
         lines.append("  reactions: " + ", ".join(f"{r['node']}{r['direction']} {_fmt(r['force [N]'], '.3f')} N" for r in s["reactions"]))
     c = s["collision"]
     if c["enabled"]:
-        verdict = f"{len(c['colliding'])} colliding pair(s) {c['colliding']}" if c["colliding"] else "no collisions"
+        shown = ", ".join(f"{a}/{b}" for a, b in c["colliding"][:5]) + (" ..." if len(c["colliding"]) > 5 else "")
+        verdict = f"{len(c['colliding'])} colliding pair(s) {shown}" if c["colliding"] else "no collisions"
         lines.append(f"  collision: {c['pairs_checked']} pairs checked, min clearance {_fmt(c['min_clearance [m]'], '.4g')} m, {verdict}")
     else:
         lines.append("  collision: not checked")

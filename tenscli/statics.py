@@ -559,33 +559,25 @@ def statics_summary(report: StaticsReport) -> dict:
     def num(x):
         return None if x is None or not np.isfinite(x) else float(x)
 
-    tendons = [
-        {
-            "tendon": i + 1,
-            "nodes": [int(a), int(b)],
-            "force [N]": num(design.tendon_forces[i]),
-            "force_no_gravity [N]": num(report.solutions[NO_GRAVITY].tendon_forces[i]),
-            "length [m]": float(report.tendon_lengths[i]),
-            "rest_length [m]": num(report.rest_lengths[i]),
-            "utilisation [1]": num(f.tendon_utilisation[i]) if f else None,
-        }
-        for i, (a, b) in enumerate(s.tendons + 1)
-    ]
+    def nums(values) -> list:
+        """A float array as a list, None where not finite (JSON has no NaN)."""
+        values = np.asarray(values, dtype=float)
+        return [v if ok else None for v, ok in zip(values.tolist(), np.isfinite(values).tolist())]
+
+    none_t, none_b = [None] * s.n_tendons, [None] * s.n_bars
+    columns_t = zip(range(1, s.n_tendons + 1), (s.tendons + 1).tolist(), nums(design.tendon_forces),
+                    nums(report.solutions[NO_GRAVITY].tendon_forces), report.tendon_lengths.tolist(),
+                    nums(report.rest_lengths), nums(f.tendon_utilisation) if f else none_t)
+    keys_t = ("tendon", "nodes", "force [N]", "force_no_gravity [N]", "length [m]", "rest_length [m]", "utilisation [1]")
+    tendons = [dict(zip(keys_t, row)) for row in columns_t]
     m = report.manipulability
-    bars = [
-        {
-            "bar": i + 1,
-            "nodes": [int(a), int(b)],
-            "force [N]": num(design.bar_forces[i]),
-            "force_no_gravity [N]": num(report.solutions[NO_GRAVITY].bar_forces[i]),
-            "length [m]": float(report.bar_lengths[i]),
-            "utilisation [1]": num(f.bar_utilisation[i]) if f else None,
-            "governing_limit": f.bar_governing[i] if f else None,
-            "condition_number [1]": num(m.condition_number[i]),
-            "sigma_min [1]": float(m.sigma_min[i]),
-        }
-        for i, (a, b) in enumerate(s.bars + 1)
-    ]
+    columns_b = zip(range(1, s.n_bars + 1), (s.bars + 1).tolist(), nums(design.bar_forces),
+                    nums(report.solutions[NO_GRAVITY].bar_forces), report.bar_lengths.tolist(),
+                    nums(f.bar_utilisation) if f else none_b, list(f.bar_governing) if f else none_b,
+                    nums(m.condition_number), m.sigma_min.tolist())
+    keys_b = ("bar", "nodes", "force [N]", "force_no_gravity [N]", "length [m]", "utilisation [1]", "governing_limit",
+              "condition_number [1]", "sigma_min [1]")
+    bars = [dict(zip(keys_b, row)) for row in columns_b]
     reactions = [
         {"node": int(i + 1), "direction": "xyz"[d], "force [N]": num(design.reactions[i, d])}
         for i, d in zip(*np.nonzero(s.supported))

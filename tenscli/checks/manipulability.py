@@ -62,26 +62,70 @@ def bar_jacobians(
     return out
 
 
+def _padded_jacobians(P: np.ndarray, tendons: np.ndarray, bars: np.ndarray) -> np.ndarray:
+    """Every bar's J_b of :func:`bar_jacobians` before columns are dropped, zero-padded to one row count.
+
+    Shape ``(n_b, rows, 2, dim)``: row r of bar b is its r-th tendon (by tendon number), block 0
+    the bar's start node, block 1 its end node. Zero rows do not change singular values.
+    """
+    n, dim = P.shape
+    t = P[tendons[:, 1]] - P[tendons[:, 0]]
+    u = t / np.linalg.norm(t, axis=1, keepdims=True)
+    bar_of = np.full(n, -1)
+    side_of = np.zeros(n, int)
+    bar_of[bars[:, 0]], bar_of[bars[:, 1]] = np.arange(len(bars)), np.arange(len(bars))
+    side_of[bars[:, 1]] = 1
+    e = np.repeat(np.arange(len(tendons)), 2)
+    node = tendons.reshape(-1)
+    sign = np.tile([-1.0, 1.0], len(tendons))
+    keep = bar_of[node] >= 0
+    e, node, sign = e[keep], node[keep], sign[keep]
+    b = bar_of[node]
+    order = np.lexsort((e, b))
+    b_sorted, e_sorted = b[order], e[order]
+    new_row = np.ones(order.size, bool)
+    new_row[1:] = (b_sorted[1:] != b_sorted[:-1]) | (e_sorted[1:] != e_sorted[:-1])
+    new_bar = np.ones(order.size, bool)
+    new_bar[1:] = b_sorted[1:] != b_sorted[:-1]
+    row_id = np.cumsum(new_row) - 1
+    first_row_of_bar = np.maximum.accumulate(np.where(new_bar, row_id, 0))
+    slot = np.empty(order.size, int)
+    slot[order] = row_id - first_row_of_bar
+    rows = int(slot.max()) + 1 if slot.size else 0
+    J = np.zeros((len(bars), rows, 2, dim))
+    np.add.at(J, (b, slot, side_of[node]), sign[:, None] * u[e])
+    return J
+
+
 def manipulability(
     P: np.ndarray, tendons: np.ndarray, bars: np.ndarray, supported: np.ndarray | None = None
 ) -> Manipulability:
-    """Minimum singular value and condition number of every bar's Jacobian (Section 3.1)."""
-    dim = P.shape[1]
-    Js = bar_jacobians(P, tendons, bars, supported)
-    smin, smax = np.zeros(len(Js)), np.zeros(len(Js))
-    shapes: dict[tuple[int, int], list[int]] = {}
-    for b, Jb in enumerate(Js):
-        shapes.setdefault(Jb.shape, []).append(b)
-    for (rows, cols), members in shapes.items():  # one batched SVD per matrix shape
-        if rows == 0 or cols == 0:
+    """Minimum singular value and condition number of every bar's Jacobian (Section 3.1).
+
+    Vectorised: all J_b are built at once (:func:`_padded_jacobians`) and their singular values
+    taken by one batched SVD per pattern of fixed coordinates.
+    """
+    n, dim = P.shape
+    tendons = np.asarray(tendons, dtype=int).reshape(-1, 2)
+    bars = np.asarray(bars, dtype=int).reshape(-1, 2)
+    free = np.ones((n, dim), bool) if supported is None else ~np.asarray(supported, bool)
+    J = _padded_jacobians(P, tendons, bars)
+    columns = free[bars].reshape(len(bars), 2 * dim)  # the bar's free coordinates, start node first
+    J = J.reshape(len(bars), J.shape[1], 2 * dim)
+    count = np.bincount(np.flatnonzero(np.abs(J).sum(axis=2).ravel() > 0) // max(J.shape[1], 1), minlength=len(bars))
+    smin, smax = np.zeros(len(bars)), np.zeros(len(bars))
+    patterns, group = np.unique(columns, axis=0, return_inverse=True)
+    for g, mask in enumerate(patterns):
+        members = np.flatnonzero(group.reshape(-1) == g)
+        cols = int(mask.sum())
+        if cols == 0 or J.shape[1] == 0:
             continue
-        s = np.linalg.svd(np.stack([Js[b] for b in members]), compute_uv=False)
-        full = np.zeros((len(members), cols))
+        s = np.linalg.svd(J[members][:, :, mask], compute_uv=False)
+        full = np.zeros((members.size, cols))
         full[:, : s.shape[1]] = s[:, :cols]
         smin[members], smax[members] = full.min(axis=1), full.max(axis=1)
-    count = [Jb.shape[0] for Jb in Js]
     tol = 2 * dim * np.finfo(float).eps * np.maximum(smax, 1e-300) * 10
     singular = smin <= tol
     with np.errstate(divide="ignore"):
         cond = np.where(singular, np.inf, smax / np.where(singular, 1.0, smin))
-    return Manipulability(smin, smax, cond, singular, np.array(count))
+    return Manipulability(smin, smax, cond, singular, count)

@@ -196,11 +196,90 @@ def _read(path: str | Path | Input, what: str) -> tuple[str, str, str]:
         raise StructureError(f"{source.name}: not a UTF-8 text file") from None
 
 
+#: A top-level key of the bulk lists, and one of their items: ``- [number, number, ...]`` with a comment.
+_BULK_KEY = re.compile(r"^(nodes|tendons|bars):[ \t]*(?:#.*)?$")
+_BULK_ITEM = re.compile(r"^[ \t]+- \[([-+0-9.eE, \t]*)\][ \t]*(?:#.*)?$")
+_LEADING_ZERO = re.compile(r"(?<![0-9.eE])[-+]?0[0-9]")  # YAML 1.1 reads 010 as octal: leave such files to it
+
+
+def _bulk_lists(text: str) -> tuple[str, dict[str, list]]:
+    """Take the plain-number blocks ``nodes``, ``tendons``, ``bars`` out of a YAML text, parsed.
+
+    A block qualifies only when every item is a flow list of decimal numbers (what
+    ``tenscli generate`` writes, and what people type); it is then read here, as YAML
+    would read it (integers as int, other numbers as float), and left out of the text
+    given to the YAML parser, whose per-scalar Python work takes seconds for large files.
+    Anything else -- anchors, tags, block lists, quoted numbers -- stays with the parser.
+    The line numbers of messages come from the original text (:class:`_Tree`).
+    """
+    lines = text.split("\n")
+    out, bulk, i = [], {}, 0
+    while i < len(lines):
+        key = _BULK_KEY.match(lines[i])
+        if not key or key.group(1) in bulk:
+            out.append(lines[i])
+            i += 1
+            continue
+        j, items = i + 1, []
+        while j < len(lines) and (not lines[j].strip() or lines[j].lstrip().startswith("#") or lines[j][:1] in " \t"):
+            item = _BULK_ITEM.match(lines[j])
+            if item:
+                items.append(item.group(1))
+            elif lines[j].strip() and not lines[j].lstrip().startswith("#"):
+                items = None
+                break
+            j += 1
+        values = _numbers(items) if items else None
+        if values is None:
+            out.append(lines[i])
+            i += 1
+            continue
+        bulk[key.group(1)] = values
+        out.append(f"{key.group(1)}: []")
+        out.extend("" for _ in range(i + 1, j))
+        i = j
+    return "\n".join(out), bulk
+
+
+def _numbers(items: list[str]) -> list[list] | None:
+    """``['1.5, 2', ...]`` -> ``[[1.5, 2.0], ...]``, or None if any entry is not a plain decimal number.
+
+    A block without '.', 'e' or 'E' is read as integers (as YAML reads them), any other as floats
+    (YAML would keep a bare ``2`` an int there; the validation turns it into the same float).
+    Leading zeros (YAML 1.1 octal) and malformed numbers send the block back to the YAML parser.
+    """
+    import numpy as np
+
+    joined = ",".join(items)
+    if _LEADING_ZERO.search(joined):
+        return None
+    counts = [0 if not item.strip() else item.count(",") + 1 for item in items]
+    tokens = joined.replace(",", " ").split()
+    if len(tokens) != sum(counts):
+        return None  # an empty entry such as [1, , 2]
+    integers = not any(c in joined for c in ".eE")
+    try:
+        values = np.array(tokens, dtype=np.int64 if integers else float)
+    except (ValueError, OverflowError):
+        return None
+    if not integers and not np.all(np.isfinite(values)):
+        return None
+    flat = values.tolist()
+    rows, start = [], 0
+    for count in counts:
+        rows.append(flat[start:start + count])
+        start += count
+    return rows
+
+
 def _parse(text: str, path: str, model: type[BaseModel], what: str) -> tuple[Any, _Tree]:
     """YAML text -> validated ``model`` instance and the YAML node tree (for line numbers, composed lazily)."""
     root = _Tree(text)
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        plain, bulk = _bulk_lists(text)
+        data = yaml.load(plain, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        if isinstance(data, dict):
+            data.update(bulk)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else path

@@ -68,11 +68,9 @@ def check_topology(spec: StructureSpec) -> None:
     size = float(np.max(np.ptp(P, axis=0))) or 1.0
 
     _check_elements(spec, P, size)
-    from scipy.spatial import cKDTree
-
-    close = sorted(cKDTree(P).query_pairs(COINCIDENT_RTOL * size))
-    if close:
-        i, j = close[0]
+    close = coincident_pair(P, COINCIDENT_RTOL * size)
+    if close is not None:
+        i, j = close
         raise TopologyProblem(("nodes", j), f"nodes {i + 1} and {j + 1} coincide")
 
     supported: set[int] = set()
@@ -103,6 +101,35 @@ def check_topology(spec: StructureSpec) -> None:
             raise TopologyProblem(loc, f"'{name}' is fixed by a support and cannot be controlled")
     if spec.gravity is not None and len(spec.gravity) != dim:
         raise TopologyProblem(("gravity",), f"expected {dim} components for a {dim}-D structure, got {len(spec.gravity)}")
+
+
+def coincident_pair(P: np.ndarray, tol: float) -> tuple[int, int] | None:
+    """The first pair (i < j, in lexicographic order) of nodes at most ``tol`` apart, or None.
+
+    A sweep per coordinate, without a k-d tree (whose import alone costs more than the check):
+    nodes within ``tol`` of each other lie in one run of sorted values with gaps <= tol in every
+    coordinate; runs are split coordinate by coordinate, and the pairs of the final (tiny) runs
+    are measured.
+    """
+    n = P.shape[0]
+    run = np.zeros(n, np.int64)
+    for d in range(P.shape[1]):
+        order = np.lexsort((P[:, d], run))
+        new = np.ones(n, bool)
+        new[1:] = (run[order][1:] != run[order][:-1]) | (np.diff(P[order, d]) > tol)
+        run[order] = np.cumsum(new) - 1
+    order = np.argsort(run, kind="stable")
+    starts = np.flatnonzero(np.r_[True, run[order][1:] != run[order][:-1]])
+    sizes = np.diff(np.r_[starts, n])
+    found = []
+    for start, size in zip(starts[sizes > 1], sizes[sizes > 1]):
+        members = np.sort(order[start:start + size])
+        for a in range(size):
+            for b in range(a + 1, size):
+                i, j = members[a], members[b]
+                if np.linalg.norm(P[i] - P[j]) <= tol:
+                    found.append((int(i), int(j)))
+    return min(found) if found else None
 
 
 def _check_elements(spec: StructureSpec, P: np.ndarray, size: float) -> None:

@@ -1,0 +1,98 @@
+"""Form-finding (issue 13): the force density method recovers known shapes; the checks find what they should.
+
+Expected values: the shipped tower3d.yaml (its forces from our statics, checked against
+independent solvers elsewhere) and the regular prism's analytic self-stress
+(tenscli.generate.families.prism_force_densities, derived from a node's equilibrium).
+"""
+
+import numpy as np
+import pytest
+
+from tests.conftest import load
+
+
+def _half_weights(s):
+    def loads(P):
+        L_b = np.linalg.norm(P[s.bars[:, 1]] - P[s.bars[:, 0]], axis=1)
+        g = np.zeros_like(P)
+        half = 0.5 * (s.bar_density * s.bar_area * L_b)[:, None] * s.gravity[None, :]
+        np.add.at(g, s.bars[:, 0], half)
+        np.add.at(g, s.bars[:, 1], half)
+        return s.loads + g
+    return loads
+
+
+def test_fdm_recovers_the_tower_from_a_perturbed_start():
+    # tower3d: gravity, three pinned nodes. Its force densities F / L from the statics and its supports
+    # must give back its shape from any start: the free coordinates perturbed by 1 cm.
+    from tenscli.formfind.fdm import force_density_method
+    from tenscli.statics import GRAVITY, solve_statics
+
+    s = load("tower3d")
+    L = np.linalg.norm(s.nodes[s.elements[:, 1]] - s.nodes[s.elements[:, 0]], axis=1)
+    q = solve_statics(s, GRAVITY).forces / L
+    rng = np.random.default_rng(0)
+    start = s.nodes + np.where(s.supported, 0.0, rng.normal(0.0, 0.01, s.nodes.shape))
+    result = force_density_method(nodes=start, elements=s.elements, force_densities=q, fixed=s.supported,
+                                  loads=_half_weights(s))
+    assert np.max(np.abs(result.nodes - s.nodes)) <= 1e-9
+
+
+def test_fdm_without_enough_fixed_coordinates_is_infeasible():
+    # The prism with its bottom ring fixed: with q fixed the top ring may translate (q_vertical + q_bar = 0
+    # at each top node), so D_ff is singular; this must be a clear error, not a garbage shape.
+    from tenscli.errors import InfeasibleError
+    from tenscli.formfind.fdm import force_density_method
+    from tenscli.generate.families import Prism, prism_force_densities
+
+    g = Prism(n=6).build()
+    ring, vertical, bar = prism_force_densities(6)
+    q = np.r_[np.full(12, ring), np.full(6, vertical), np.full(6, bar)]
+    fixed = np.zeros((12, 3), bool)
+    fixed[:6] = True
+    with pytest.raises(InfeasibleError, match="singular"):
+        force_density_method(nodes=g.nodes, elements=np.vstack([g.tendons, g.bars]), force_densities=q, fixed=fixed)
+
+
+def test_fdm_solves_a_cable_net_exactly():
+    # A square net with four fixed corners and one free centre node under a load: by symmetry the centre
+    # sits above the corners' centroid, and equilibrium gives its sag 4 q z = w exactly.
+    from tenscli.formfind.fdm import force_density_method
+
+    nodes = np.array([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0], [0, -1.0, 0], [0.3, -0.2, 0.5]])
+    elements = np.array([[4, 0], [4, 1], [4, 2], [4, 3]])
+    fixed = np.zeros((5, 3), bool)
+    fixed[:4] = True
+    w = np.zeros((5, 3))
+    w[4, 2] = -2.0
+    result = force_density_method(nodes=nodes, elements=elements, force_densities=np.full(4, 5.0), fixed=fixed, loads=w)
+    np.testing.assert_allclose(result.nodes[4], [0.0, 0.0, -2.0 / (4 * 5.0)], atol=1e-15)
+
+
+def test_checks_of_the_prism():
+    # The 3-prism: one state of self-stress, one infinitesimal mechanism, stabilised by prestress
+    # (Connelly and Whiteley); 6 free rigid-body motions; every tendon in tension.
+    from tenscli.formfind.checks import check_shape
+    from tenscli.generate.families import prism_force_densities
+
+    s = load("prism3d")
+    ring, vertical, bar = prism_force_densities(3)
+    q = np.r_[np.full(6, ring), np.full(3, vertical), np.full(3, bar)]
+    c = check_shape(s, s.nodes, q)
+    assert c.projection <= 1e-12 and c.equilibrium_residual <= 1e-14
+    assert c.compressed == () and c.states_of_self_stress == 1
+    assert c.mechanisms == 1 and c.rigid_body_freedoms == 6
+    assert c.stable is True and c.min_stiffness > 0
+
+
+def test_checks_find_a_compressed_tendon_and_an_unstable_prestress():
+    # The same prism with the self-stress reversed: every tendon compressed, the mechanism unstable.
+    from tenscli.formfind.checks import check_shape
+    from tenscli.generate.families import prism_force_densities
+
+    s = load("prism3d")
+    ring, vertical, bar = prism_force_densities(3)
+    q = -np.r_[np.full(6, ring), np.full(3, vertical), np.full(3, bar)]
+    c = check_shape(s, s.nodes, q)
+    assert c.compressed == tuple(range(9))
+    assert c.stable is False

@@ -60,12 +60,13 @@ def _factor_symmetric(K: sparse.spmatrix):
                 options={"SymmetricMode": True})
 
 
-def null_space(M: sparse.spmatrix, start: int = 8) -> np.ndarray:
+def null_space(M: sparse.spmatrix, start: int = 8, largest: int | None = None) -> np.ndarray | None:
     """Orthonormal basis of the null space of M, ``(n_columns, s)``: eigenvectors of M^T M with eigenvalue 0.
 
     ARPACK (``eigsh``) in shift-invert mode about a small negative shift finds the
     eigenvalues nearest zero; more are asked for until one is clearly non-zero
-    (above ``NULL_RTOL`` times the largest, bounded by the 1-norm).
+    (above ``NULL_RTOL`` times the largest, bounded by the 1-norm). With ``largest``,
+    None when the null space has more than ``largest`` dimensions.
     """
     from scipy.sparse.linalg import LinearOperator, eigsh
 
@@ -93,6 +94,8 @@ def null_space(M: sparse.spmatrix, start: int = 8) -> np.ndarray:
         null = values <= NULL_RTOL * scale
         if not null.all() or k == n - 1:
             return Q @ small[:, null]
+        if largest is not None and k >= largest:
+            return None
         k *= 2
 
 
@@ -134,11 +137,20 @@ class KKTSystem:
         return best_z[: self.nx], best_z[self.nx :], best
 
 
-_NULL_CACHE: dict[bytes, np.ndarray] = {}
+#: A null space of up to this many dimensions is computed; beyond it the states are counted from the rows.
+FEW_STATES = 16
+
+_NULL_CACHE: dict[bytes, tuple[np.ndarray | None, int]] = {}
 
 
-def _cached_null_space(M: sparse.csc_matrix) -> np.ndarray:
-    """:func:`null_space` of M, kept for the next call with the same M (both statics cases share it)."""
+def self_stress(M: sparse.csc_matrix) -> tuple[np.ndarray | None, int]:
+    """(N, s): the null space of M and its dimension s, the states of self-stress; N None when s is large.
+
+    Few states (a prism, a free-floating structure): N from :func:`null_space`. Many (a supported
+    tower has more unknowns than equations): s = n_columns - rank(M) with rank(M) = n_rows -
+    dim null(M^T), the mechanisms and free rigid-body motions, which are then few. Kept for the
+    next call with the same M (both statics cases share it).
+    """
     import hashlib
 
     digest = hashlib.sha256()
@@ -147,8 +159,41 @@ def _cached_null_space(M: sparse.csc_matrix) -> np.ndarray:
     key = digest.digest()
     if key not in _NULL_CACHE:
         _NULL_CACHE.clear()
-        _NULL_CACHE[key] = null_space(M)
+        N = null_space(M, largest=FEW_STATES)
+        if N is not None:
+            found = (N, N.shape[1])
+        else:
+            left = null_space(M.T, largest=FEW_STATES)
+            if left is not None:
+                found = (None, M.shape[1] - M.shape[0] + left.shape[1])
+            else:  # many states and many mechanisms: the null space itself, however large
+                N = null_space(M)
+                found = (N, N.shape[1])
+        _NULL_CACHE[key] = found
     return _NULL_CACHE[key]
+
+
+def full_qp(problem):
+    """The statics QP over all unknowns with Clarabel (sparse data): status and x (None unless solved)."""
+    from tenscli.statics import _conic_qp
+
+    nx = problem.M.shape[1]
+    G = -sparse.eye(nx, format="csc")[: problem.n_t]
+    return _conic_qp(2.0 * problem.weights, np.zeros(nx), problem.M, problem.b, G, -problem.alpha)
+
+
+def short_tendons_full(problem) -> tuple[int, ...]:
+    """As :func:`short_tendons`, over all unknowns: ``min sum(s)`` s.t. ``M x = b``, ``F_t + s >= alpha``, ``s >= 0``."""
+    from tenscli.statics import _conic_qp
+
+    n_t, nx = problem.n_t, problem.M.shape[1]
+    I_t = sparse.eye(nx, format="csc")[:n_t]
+    G = sparse.bmat([[-I_t, -sparse.eye(n_t)], [None, -sparse.eye(n_t)]], format="csc")
+    A = sparse.hstack([problem.M, sparse.csc_matrix((problem.M.shape[0], n_t))], format="csc")
+    _, z = _conic_qp(np.zeros(nx + n_t), np.concatenate([np.zeros(nx), np.ones(n_t)]), A, problem.b, G,
+                     np.concatenate([-problem.alpha, np.zeros(n_t)]))
+    slack = z[nx:] if z is not None else np.zeros(n_t)
+    return tuple(int(i) for i in np.flatnonzero(slack > 1e-6 * problem.alpha))
 
 
 def reduced_qp(problem, N: np.ndarray, x_p: np.ndarray):

@@ -343,15 +343,19 @@ def solve_statics(structure: Structure, case: str = GRAVITY, P: np.ndarray | Non
     if sparse:
         from tenscli import sparse_statics
 
-        N = sparse_statics._cached_null_space(problem.M)
-        rank = nx - N.shape[1]
+        N, states = sparse_statics.self_stress(problem.M)
+        rank = nx - states
         x_p, residual = sparse_statics.particular_solution(problem.M, problem.b)
         if residual > 1e-9:
-            return infeasible("infeasible", _no_equilibrium(structure, case), (), nx - rank)
-        status, x = sparse_statics.reduced_qp(problem, N, x_p)
+            return infeasible("infeasible", _no_equilibrium(structure, case), (), states)
+        if N is not None:  # few states: the QP over the null-space coordinates
+            status, x = sparse_statics.reduced_qp(problem, N, x_p)
+        else:
+            status, x = sparse_statics.full_qp(problem)
         if x is None:
-            short = sparse_statics.short_tendons(problem, N, x_p)
-            return infeasible(status, _short_message(structure, case, short, nx - rank, problem), short, nx - rank)
+            short = (sparse_statics.short_tendons(problem, N, x_p) if N is not None
+                     else sparse_statics.short_tendons_full(problem))
+            return infeasible(status, _short_message(structure, case, short, states, problem), short, states)
         xs, active, mu, kkt = sparse_statics.polish(problem, x, ACTIVE_RTOL)
     else:
         rank = int(np.linalg.matrix_rank(problem.M))

@@ -20,13 +20,15 @@ MAX_BARS = 100_000
 
 
 class Geometry(NamedTuple):
-    """What a family builds: ``nodes (n, 3)`` [m], ``tendons (n_t, 2)``, ``bars (n_b, 2)``, 0-based."""
+    """What a family builds: ``nodes (n, 3)`` [m], ``tendons (n_t, 2)``, ``bars (n_b, 2)``, 0-based;
+    ``supports`` as (node, directions); ``gravity`` whether the file has gravity (-9.81 m/s^2 in z)."""
 
     nodes: np.ndarray
     tendons: np.ndarray
     bars: np.ndarray
     notes: tuple[str, ...]
     supports: tuple[tuple[int, tuple[str, ...]], ...] = ()
+    gravity: bool = False
 
 
 def prism_twist(n: int) -> float:
@@ -65,6 +67,10 @@ class Family(Strict):
         "Minimum tendon force alpha [N]; default 0.06 of the tendon yield force (Eq. 2.59)."))
     collision: bool = Field(True, description="checks.collision of the file (Section 3.2).")
 
+    def label(self) -> str:
+        """The ``name`` of the generated file."""
+        return type(self).__name__.lower()
+
 
 class Prism(Family):
     """The regular n-prism at its stable twist: nodes 1..n the bottom ring b_i, n+1..2n the top ring t_i."""
@@ -72,6 +78,9 @@ class Prism(Family):
     n: int = Field(3, ge=3, le=MAX_BARS, description="Number of bars (n >= 3).")
     radius: float = Field(0.15, gt=0, le=1e4, description="Radius of both rings [m].")
     height: float = Field(0.30, gt=0, le=1e4, description="Height of the top ring above the bottom ring [m].")
+
+    def label(self) -> str:
+        return f"prism{self.n}"
 
     def build(self) -> Geometry:
         n = self.n
@@ -90,4 +99,55 @@ class Prism(Family):
         return Geometry(nodes, tendons, bars, notes)
 
 
-FAMILIES: dict[str, type[Family]] = {"prism": Prism}
+class Tower(Family):
+    """A tower of k stacked 3-prisms (the topology of structures/tower3d.yaml), standing on three pinned nodes.
+
+    Stage k owns nodes 6k+1..6k+3 (bottom B_k,i) and 6k+4..6k+6 (top T_k,i); bars B_k,i - T_k,i;
+    tendons: verticals B_k,i - T_k,i-1, the top ring of the last stage, and between stages k and
+    k+1: T_k,i - B_k+1,i, T_k,i - B_k+1,i-1, T_k,i - T_k+1,i-1, T_k,i - T_k+1,i+1, B_k,i - B_k+1,i-1.
+    The target shape stacks prisms of twist 150 degrees, each stage rotated 60 degrees and
+    overlapping the one below; the shape is form-found to an exact self-stress near it
+    (:mod:`tenscli.formfind.target`), under gravity.
+    """
+
+    stages: int = Field(3, ge=1, le=1000, description="Number of stages k.")
+    radius: float = Field(0.15, gt=0, le=1e3, description="Radius of each stage's triangles [m].")
+    stage_height: float = Field(0.40, gt=0, le=1e3, description="Height of one stage [m].")
+    overlap: float = Field(0.08, ge=0, le=1e3, description="How far a stage's bottom lies below the top of the one beneath [m].")
+
+    def label(self) -> str:
+        return f"tower{self.stages}"
+
+    def build(self) -> Geometry:
+        from tenscli.formfind.target import target_shape_form_finding
+
+        k_max = self.stages
+
+        def node(k: int, top: int, i: int) -> int:
+            return 6 * k + 3 * top + i % 3
+
+        target, phi = np.zeros((6 * k_max, 3)), 0.0
+        for k in range(k_max):
+            z0 = k * (self.stage_height - self.overlap)
+            for i in range(3):
+                for top, angle, z in ((0, phi + 120 * i, z0), (1, phi + 150.0 + 120 * i, z0 + self.stage_height)):
+                    a = np.radians(angle)
+                    target[node(k, top, i)] = [self.radius * np.cos(a), self.radius * np.sin(a), z]
+            phi += 150.0 + 60.0
+        tendons = [(node(k, 0, i), node(k, 1, i - 1)) for k in range(k_max) for i in range(3)]
+        tendons += [(node(k_max - 1, 1, i), node(k_max - 1, 1, i + 1)) for i in range(3)]
+        for k in range(k_max - 1):
+            for top_lo, top_hi, offset in ((1, 0, 0), (1, 0, -1), (1, 1, -1), (1, 1, 1), (0, 0, -1)):
+                tendons += [(node(k, top_lo, i), node(k + 1, top_hi, i + offset)) for i in range(3)]
+        bars = [(node(k, 0, i), node(k, 1, i)) for k in range(k_max) for i in range(3)]
+        tendons, bars = np.array(tendons), np.array(bars)
+        fixed = np.array([node(0, 0, i) for i in range(3)])
+        found = target_shape_form_finding(target=target, tendons=tendons, bars=bars, fixed_nodes=fixed)
+        notes = (f"{k_max}-stage tower of 3-prisms: radius {self.radius:g} m, stage height {self.stage_height:g} m, "
+                 f"overlap {self.overlap:g} m; nodes 1-3 pinned",
+                 f"target-shape form-finding: within {found.distance_to_target * 1e3:.1f} mm of the stacked prisms, "
+                 f"equilibrium residual of the self-stress {found.equilibrium_residual:.1e}")
+        return Geometry(found.nodes, tendons, bars, notes, tuple((int(f), ("x", "y", "z")) for f in fixed), True)
+
+
+FAMILIES: dict[str, type[Family]] = {"prism": Prism, "tower": Tower}

@@ -16,7 +16,7 @@ import numpy as np
 from tenscli import __version__
 from tenscli.errors import InfeasibleError, StructureError
 from tenscli.generate.document import StructureDocument
-from tenscli.generate.families import FAMILIES, Family
+from tenscli.generate.families import FAMILIES, Family, Geometry
 
 STEEL = {"density": 7801.0, "youngs_modulus": 2.07e11, "yield_stress": 4.0e8, "damping": 12.0}
 SAFETY = {"tendon_yield": 0.7, "bar_buckling": 0.7, "bar_yield": 0.7}
@@ -47,8 +47,7 @@ def family_parameters(family: str, values: dict[str, Any]) -> Family:
         raise StructureError(f"generate {family}: {name}: {message}{got}{known}") from None
 
 
-def _document(family: str, params: Family, bar_radius: float, header: tuple[str, ...]) -> StructureDocument:
-    g = params.build()
+def _document(params: Family, g: Geometry, bar_radius: float, header: tuple[str, ...]) -> StructureDocument:
     integrity = {"min_tendon_force": {"absolute": params.alpha} if params.alpha is not None
                  else {"fraction_of_yield": ALPHA_FRACTION}, "safety_factors": SAFETY}
     extra = {
@@ -59,7 +58,9 @@ def _document(family: str, params: Family, bar_radius: float, header: tuple[str,
         "integrity": integrity,
         "checks": {"collision": params.collision},
     }
-    return StructureDocument(name=f"{family}{g.bars.shape[0]}", description=g.notes[0], nodes=g.nodes,
+    if g.gravity:
+        extra["gravity"] = [0.0, 0.0, -9.81]
+    return StructureDocument(name=params.label(), description=g.notes[0], nodes=g.nodes,
                              tendons=g.tendons, bars=g.bars, extra=extra, header=header + g.notes, supports=g.supports)
 
 
@@ -93,7 +94,8 @@ def generate(family: str, values: dict[str, Any], command: str = "") -> Structur
     params = family_parameters(family, values)
     header = (f"Made by tenscli {__version__}: {command or 'tenscli generate ' + family}",)
     radius = params.bar_radius if params.bar_radius is not None else 1e-2
-    doc = _document(family, params, radius, header)
+    geometry = params.build()
+    doc = _document(params, geometry, radius, header)
     if params.bar_radius is None:
         for _ in range(8):  # with gravity the bar weights change the forces; without, one pass settles it
             s = _structure(doc)
@@ -104,7 +106,7 @@ def generate(family: str, values: dict[str, Any], command: str = "") -> Structur
             if np.isclose(sized, radius, rtol=0, atol=RADIUS_STEP / 10):
                 break
             radius = sized
-            doc = _document(family, params, radius, header)
+            doc = _document(params, geometry, radius, header)
     if params.collision:
         from tenscli.checks.collision import collisions
 

@@ -96,3 +96,47 @@ def test_checks_find_a_compressed_tendon_and_an_unstable_prestress():
     c = check_shape(s, s.nodes, q)
     assert c.compressed == tuple(range(9))
     assert c.stable is False
+
+
+def test_tower_generator_reproduces_tower3d():
+    # The target-shape form-finding of the 3-stage tower gives back the shipped tower3d.yaml.
+    from tenscli.generate.families import Tower
+
+    g = Tower(stages=3).build()
+    shipped = load("tower3d")
+    assert np.max(np.abs(g.nodes - shipped.nodes)) <= 1e-9
+    assert np.array_equal(g.tendons, shipped.tendons) and np.array_equal(g.bars, shipped.bars)
+    assert [node for node, _ in g.supports] == list(np.flatnonzero(shipped.supported.all(axis=1)))
+
+
+def test_levenberg_marquardt_finds_scipys_minimum():
+    # The sparse solver of large towers against SciPy's trust region on the 3-stage tower: the same
+    # stationary point. The w = 1e-4 objective fixes it only to about 1e-9 m (its cost changes below
+    # rounding there), hence the bound.
+    import tenscli.formfind.target as target
+    from tenscli.generate.families import Tower
+
+    dense = Tower(stages=3).build().nodes
+    saved = target.DENSE_VARIABLES
+    target.DENSE_VARIABLES = 0
+    try:
+        sparse = Tower(stages=3).build().nodes
+    finally:
+        target.DENSE_VARIABLES = saved
+    assert 0 < np.max(np.abs(sparse - dense)) <= 1e-8
+
+
+def test_generated_tower_passes_statics(tmp_path):
+    import json
+
+    from tests.conftest import run_cli
+
+    out = tmp_path / "tower5.yaml"
+    made = run_cli("generate", "tower", "stages=5", "-o", out)
+    assert made.returncode == 0, made.stderr
+    result = run_cli("statics", out, "--json", "-q")
+    assert result.returncode == 0, result.stderr  # feasible, within limits, collision-free
+    summary = json.loads(result.stdout)
+    assert summary["cases"]["gravity"]["equilibrium_residual [1]"] <= 1e-10
+    assert summary["rigid_body_freedoms"] == 0
+    assert all(t["force [N]"] >= summary["min_tendon_force [N]"] * (1 - 1e-12) for t in summary["tendons"])

@@ -166,3 +166,40 @@ def test_colliding_generated_prism_is_infeasible(tmp_path):
     out = tmp_path / "p.yaml"
     result = run_cli("generate", "prism", "n=200", "radius=0.3", "-o", out)
     assert result.returncode == 3 and "collide" in result.stderr and not out.exists()
+
+
+def test_sparse_and_dense_paths_agree_on_a_generated_tower():
+    # An 8-stage tower (165 unknowns, 21 states of self-stress: the count path of self_stress) under gravity.
+    from tenscli.generate.stage import _structure, generate
+    from tenscli.statics import GRAVITY, NO_GRAVITY, solve_statics
+
+    s = _structure(generate("tower", {"stages": 8}))
+    for case in (NO_GRAVITY, GRAVITY):
+        dense, sparse = solve_statics(s, case, method="dense"), solve_statics(s, case, method="sparse")
+        assert np.max(np.abs(sparse.forces - dense.forces)) <= 1e-9 * np.max(np.abs(dense.forces))
+        assert sparse.self_stress_states == dense.self_stress_states == 21
+        assert np.array_equal(sparse.active, dense.active)
+
+
+@pytest.mark.parametrize("case", ["no_gravity", "gravity"])
+def test_tower30_statics_is_kkt_optimal(case):
+    # structures/tower30.yaml (tenscli generate tower stages=30: 90 bars, 528 tendons, three pinned nodes):
+    # the sparse optimum certified by its KKT conditions, with multipliers found here by dense least squares.
+    from tenscli.statics import solve_statics, statics_problem
+
+    s = load("tower30")
+    sol = solve_statics(s, case)
+    assert sol.feasible and sol.equilibrium_residual <= 1e-10
+    problem = statics_problem(s, s.nodes, case)
+    x = np.concatenate([sol.forces, sol.reactions.reshape(-1)[problem.support_index]]) / problem.scale
+    M = problem.M
+    assert np.max(np.abs(M @ x - problem.b)) <= 1e-10 * np.max(np.abs(x))
+    assert sol.self_stress_states == M.shape[1] - np.linalg.matrix_rank(M)
+    alpha = problem.alpha
+    assert np.all(x[: problem.n_t] >= alpha * (1 - 1e-12))
+    mu = sol.bound_multipliers / problem.scale
+    assert np.all(mu >= -1e-9 * np.max(np.abs(mu)))
+    assert np.all(np.abs(mu * (x[: problem.n_t] - alpha)) <= 1e-9 * np.max(np.abs(mu)) * np.max(x))
+    grad = 2 * problem.weights * x - np.concatenate([mu, np.zeros(M.shape[1] - problem.n_t)])
+    lam, *_ = np.linalg.lstsq(M.T, grad, rcond=None)
+    assert np.linalg.norm(M.T @ lam - grad) <= 1e-8 * np.linalg.norm(grad)

@@ -139,6 +139,8 @@ def scaling_figures(row) -> None:
             procs.append(timed(lambda: process("statics", str(path), "-q"), 1))
             row(f"statics {n}-prism: tenscli statics (process)", 1, procs[-1], 1.5 if n == 1000 else 6.0 if n == 10000 else None,
                 f"both QPs in-process {solves[-1]:.3f} s")
+    tower = STRUCTURES / "tower30.yaml"
+    row("statics tower30 (90 bars, gravity): tenscli statics (process)", 3, timed(lambda: process("statics", str(tower), "-q"), 3), 2.0)
     for label, t in (("process", procs), ("both QPs", solves)):
         exponent = np.log(t[-1] / t[2]) / np.log(sizes[-1] / sizes[2])
         print(f"  growth exponent 1,000 -> 10,000 bars, {label}: n^{exponent:.2f} (target <= 1.2)")

@@ -185,3 +185,22 @@ def test_full_disk_is_a_clear_error(stage, full, small_disk, thesis_plan, tmp_pa
     line = _one_error_line(result)
     assert line == f"tenscli: error: {out}: cannot write artifact: No space left on device"
     assert sorted(os.listdir(disk)) == before  # no artifact, no temporary file
+
+
+def test_output_to_a_pipe_writes_into_it(tmp_path):
+    # -o /dev/null or a named pipe: written to directly. Renaming a temporary file over it (what the
+    # atomic write does for files) replaced /dev/null itself when run as root.
+    import stat
+    import threading
+
+    fifo = tmp_path / "artifact.fifo"
+    os.mkfifo(fifo)
+    received = []
+    reader = threading.Thread(target=lambda: received.append(open(fifo, "rb").read()), daemon=True)
+    reader.start()
+    result = run_cli("statics", STRUCTURES / "cross2d.yaml", "-o", fifo, "-q")
+    reader.join(timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert received and received[0].startswith(b"\x89HDF\r\n\x1a\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["artifact.fifo"]  # no temporary file beside it

@@ -543,6 +543,48 @@ def generate(
 
 
 @app.command()
+@guarded
+def formfind(
+    spec_file: Path = typer.Argument(..., help="Structure file with a formfind section (YAML); - reads stdin.",
+                                     show_default=False),
+    output: Path = typer.Option(..., "-o", "--output", help="Write the structure file found (YAML) here; - to stdout.",
+                                show_default=False),
+    as_json: bool = typer.Option(False, "--json", help="Print the checks as JSON on stdout (not with -o -)."),
+) -> None:
+    """The shape of a structure by form-finding (force density method or target shape), checked.
+
+    Example: tenscli formfind tower_spec.yaml -o tower.yaml
+
+    A compressed tendon, a mechanism the prestress does not stabilise or colliding
+    elements in the shape found are exit 3 naming them; nothing is written then.
+    """
+    from tenscli.artifacts import write_text
+    from tenscli.errors import StructureError
+    from tenscli.formfind.stage import run_formfind
+    from tenscli.generate.document import structure_yaml
+    from tenscli.model.load import load_structure
+    from tenscli.model.structure import Structure
+    from tenscli.stdio import is_stdio
+
+    if as_json and is_stdio(output):
+        raise StructureError("--json with -o -: both would go to stdout; write the structure to a file")
+    loaded = load_structure(spec_file)
+    result = run_formfind(Structure.from_spec(loaded.spec), loaded.path, loaded.sha256)
+    write_text(output, structure_yaml(result.document), "the structure file")
+    c = result.checks
+    summary = {"output": str(output), "input": {"path": loaded.path, "sha256": loaded.sha256},
+               "states_of_self_stress": c.states_of_self_stress, "mechanisms": c.mechanisms,
+               "rigid_body_freedoms": c.rigid_body_freedoms, "prestress_stable": c.stable,
+               "equilibrium_residual [1]": c.equilibrium_residual, "projection [1]": c.projection}
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        typer.echo(f"{output}: {loaded.spec.name}: {c.states_of_self_stress} state(s) of self-stress, {c.mechanisms} "
+                   f"mechanism(s) ({'stabilised by prestress' if c.stable else 'stability not checked' if c.stable is None else 'unstable'}), "
+                   f"equilibrium residual {c.equilibrium_residual:.1e}", err=is_stdio(output))
+
+
+@app.command()
 def schema(
     plan_file: bool = typer.Option(False, "--plan", help="The schema of a separate plan file instead."),
 ) -> None:

@@ -32,6 +32,7 @@ class StructureDocument:
     extra: dict[str, Any]
     header: tuple[str, ...] = ()
     supports: tuple[tuple[int, tuple[str, ...]], ...] = field(default_factory=tuple)
+    records: dict[str, tuple[dict | None, ...]] = field(default_factory=dict)  # per-element material/section
 
 
 def _number(value: float) -> str:
@@ -59,7 +60,11 @@ def structure_yaml(doc: StructureDocument) -> str:
     out += [f"  - [{', '.join(_number(c) for c in p)}]   # {i + 1}" for i, p in enumerate(doc.nodes)]
     for key, rows in (("tendons", doc.tendons), ("bars", doc.bars)):
         out.append(f"{key}:")
-        out += [f"  - [{a + 1}, {b + 1}]   # {k + 1}" for k, (a, b) in enumerate(np.asarray(rows, int))]
+        own = doc.records.get(key) or ()
+        for k, (a, b) in enumerate(np.asarray(rows, int).tolist()):
+            extra = own[k] if k < len(own) else None
+            fields = "".join(f", {name}: {json.dumps(value)}" for name, value in (extra or {}).items())
+            out.append(f"  - {{nodes: [{a + 1}, {b + 1}]{fields}}}   # {k + 1}" if extra else f"  - [{a + 1}, {b + 1}]   # {k + 1}")
     if doc.supports:
         out.append("supports:")
         out += [f"  - {{node: {node + 1}, fixed: [{', '.join(fixed)}]}}" for node, fixed in doc.supports]

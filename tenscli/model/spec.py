@@ -17,6 +17,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BeforeValidator, Field, model_validator
 
 from tenscli.model.base import DIRECTIONS, Direction, PositiveFloat, Strict as _Strict
+from tenscli.formfind.spec import FormfindSpec
 from tenscli.plan.spec import PlanSpec
 
 __all__ = ["DIRECTIONS", "Direction", "StructureSpec", "json_schema"]
@@ -182,6 +183,7 @@ class StructureSpec(_Strict):
     plan: PlanSpec | None = Field(
         None, description="The shape change for `tenscli plan` (may also come from a separate plan file)."
     )
+    formfind: FormfindSpec | None = Field(None, description="How `tenscli formfind` finds the shape of this file.")
 
 
 def json_schema(plan: bool = False) -> dict[str, Any]:

@@ -140,3 +140,78 @@ def test_generated_tower_passes_statics(tmp_path):
     assert summary["cases"]["gravity"]["equilibrium_residual [1]"] <= 1e-10
     assert summary["rigid_body_freedoms"] == 0
     assert all(t["force [N]"] >= summary["min_tendon_force [N]"] * (1 - 1e-12) for t in summary["tendons"])
+
+
+def _tower_spec(tmp_path, perturb=0.01, flip=None, **formfind):
+    """tower3d.yaml with its free nodes moved by ``perturb`` [m] and a formfind section of its own force densities."""
+    import yaml
+
+    from tests.conftest import STRUCTURES
+    from tenscli.statics import GRAVITY, solve_statics
+
+    s = load("tower3d")
+    L = np.linalg.norm(s.nodes[s.elements[:, 1]] - s.nodes[s.elements[:, 0]], axis=1)
+    q = solve_statics(s, GRAVITY).forces / L
+    if flip is not None:
+        q[flip] = -q[flip]
+    doc = yaml.safe_load((STRUCTURES / "tower3d.yaml").read_text())
+    P = np.array(doc["nodes"])
+    P[3:] += np.random.default_rng(0).normal(0.0, perturb, P[3:].shape)
+    doc["nodes"] = P.tolist()
+    doc["formfind"] = formfind or {"method": "force_density", "force_densities": {
+        "tendons": q[: s.n_tendons].tolist(), "bars": q[s.n_tendons:].tolist()}}
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_formfind_cli_recovers_the_tower(tmp_path):
+    from tenscli.model.load import load_structure
+    from tests.conftest import run_cli
+
+    out = tmp_path / "found.yaml"
+    result = run_cli("formfind", _tower_spec(tmp_path), "-o", out, "--json")
+    assert result.returncode == 0, result.stderr
+    import json
+
+    summary = json.loads(result.stdout)
+    assert summary["states_of_self_stress"] == 6 and summary["mechanisms"] == 0 and summary["prestress_stable"]
+    found = np.array(load_structure(out).spec.nodes)
+    assert np.max(np.abs(found - load("tower3d").nodes)) <= 1e-9
+    assert out.read_text().startswith("# Made by tenscli")
+    assert run_cli("statics", out, "-q").returncode == 0
+
+
+def test_formfind_cli_names_a_compressed_tendon(tmp_path):
+    from tests.conftest import run_cli
+
+    out = tmp_path / "found.yaml"
+    result = run_cli("formfind", _tower_spec(tmp_path, flip=[5]), "-o", out)
+    assert result.returncode == 3, result.stderr
+    assert "in compression" in result.stderr and "tendon" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+@pytest.mark.parametrize("formfind, message", [
+    ({"method": "magic"}, "formfind.method"),
+    ({"method": "force_density"}, "formfind.force_densities: required"),
+    ({"method": "force_density", "force_densities": {"tendons": [1.0, 2.0], "bars": -1.0}}, "2 values for 42 tendons"),
+])
+def test_formfind_bad_spec(formfind, message, tmp_path):
+    from tests.conftest import run_cli
+
+    out = tmp_path / "found.yaml"
+    result = run_cli("formfind", _tower_spec(tmp_path, **formfind), "-o", out)
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_formfind_cli_target_shape(tmp_path):
+    # The target-shape mode from tower3d's own nodes, 1 cm off: an exact self-stress near them.
+    from tests.conftest import run_cli
+
+    out = tmp_path / "found.yaml"
+    result = run_cli("formfind", _tower_spec(tmp_path, method="target_shape"), "-o", out)
+    assert result.returncode == 0, result.stderr
+    check = run_cli("statics", out, "--json", "-q")
+    assert check.returncode == 0, check.stderr

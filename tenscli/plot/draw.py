@@ -123,8 +123,11 @@ class StructureLines:
     bars: np.ndarray
     tendon_lines: list = field(default_factory=list)
     bar_lines: list = field(default_factory=list)
+    collections: list = field(default_factory=list)  # (collection, pairs) of a large structure
 
     def update(self, P: np.ndarray) -> None:
+        for collection, pairs in self.collections:
+            collection.set_segments(P[pairs])
         for lines, pairs in ((self.tendon_lines, self.tendons), (self.bar_lines, self.bars)):
             for line, pair in zip(lines, pairs):
                 xyz = _segment_data(P, pair)
@@ -175,6 +178,9 @@ def draw_structure(ax: Axes, P: np.ndarray, tendons: np.ndarray, bars: np.ndarra
     """
     P = np.asarray(P, float)
     art = StructureLines(ax, np.asarray(tendons), np.asarray(bars))
+    if len(art.tendons) + len(art.bars) > LARGE:
+        return _draw_large(ax, P, art, supported=supported, loads=loads, linestyle=linestyle, alpha=alpha, color=color,
+                           width_scale=width_scale)
     for i, pair in enumerate(art.tendons):
         (line,) = ax.plot(*_segment_data(P, pair), color=color or TENDON_COLOR, linewidth=TENDON_WIDTH * width_scale,
                           linestyle=linestyle,
@@ -201,6 +207,37 @@ def draw_structure(ax: Axes, P: np.ndarray, tendons: np.ndarray, bars: np.ndarra
                   bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.85})
     if supported is not None:
         _draw_supports(ax, P, np.asarray(supported, bool), size)
+    if loads is not None:
+        _draw_loads(ax, P, np.asarray(loads, float), size)
+    frame_structure(ax, P[None])
+    return art
+
+
+#: Structures with more elements are drawn as two line collections, without node and element numbers.
+LARGE = 200
+
+
+def _draw_large(ax: Axes, P: np.ndarray, art: StructureLines, *, supported, loads, linestyle, alpha, color,
+                width_scale) -> StructureLines:
+    """A large structure: one collection of tendons and one of bars (labels would hide it), supports as markers."""
+    if P.shape[1] == 3:
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection as Collection
+    else:
+        from matplotlib.collections import LineCollection as Collection
+    thin = max(0.2, TENDON_WIDTH * width_scale * min(1.0, 20.0 / np.sqrt(len(art.tendons) + 1)))
+    thick = max(0.4, BAR_WIDTH * width_scale * min(1.0, 6.0 / np.sqrt(len(art.bars) + 1)))
+    for pairs, colour, width, label, z in ((art.tendons, TENDON_COLOR, thin, "tendon", 2), (art.bars, BAR_COLOR, thick, "bar", 3)):
+        if not len(pairs):
+            continue
+        collection = Collection(P[pairs], colors=color or colour, linewidths=width, linestyles=linestyle, alpha=alpha,
+                                label=f"{label}s ({len(pairs)})", zorder=z)
+        ax.add_collection(collection)
+        art.collections.append((collection, pairs))
+    size = float(np.ptp(P, axis=0).max()) or 1.0
+    if supported is not None and np.asarray(supported).any():
+        held = np.flatnonzero(np.asarray(supported, bool).any(axis=1))
+        ax.plot(*[P[held, d] for d in range(P.shape[1])], linestyle="none", marker="^", markersize=5, color="0.2",
+                label="supported node", zorder=6)
     if loads is not None:
         _draw_loads(ax, P, np.asarray(loads, float), size)
     frame_structure(ax, P[None])
@@ -268,6 +305,7 @@ def frame_structure(ax: Axes, P_all: np.ndarray) -> None:
 
 
 def structure_legend(ax: Axes) -> None:
-    """Legend of the drawing: tendon, bar, support; and how the numbers are marked."""
+    """Legend of the drawing: tendon, bar, support; and how the numbers are marked (when there are numbers)."""
+    numbered = bool(ax.texts)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False,
-              title="nodes circled\nbars boxed\ntendons plain", title_fontsize=7)
+              title="nodes circled\nbars boxed\ntendons plain" if numbered else None, title_fontsize=7)

@@ -47,14 +47,30 @@ def structure_figure(*, nodes: np.ndarray, tendons: np.ndarray, bars: np.ndarray
     return fig
 
 
+#: Above this many elements an axis gets a few integer ticks instead of one per element, and no per-bar notes.
+MANY = 40
+
+
 def _bars(ax, values: np.ndarray, offset: float, width: float, label: str, color, **kw):
+    """One bar per element; above MANY elements one line per element in a single collection (as fast for 10,000)."""
     x = np.arange(1, len(values) + 1) + offset
+    if len(values) > MANY:
+        lines = ax.vlines(x, 0.0, np.nan_to_num(values), colors=color, linewidth=max(0.3, 300.0 / len(values)),
+                          label=label, **kw)
+        lines.set_gid(label)
+        return lines
     return ax.bar(x, values, width, label=label, color=color, gid=label, **kw)
 
 
 def _element_axis(ax, n: int, what: str) -> None:
-    ax.set_xticks(np.arange(1, n + 1))
-    ax.tick_params(axis="x", labelsize=7 if n < 30 else 5)
+    if n <= MANY:
+        ax.set_xticks(np.arange(1, n + 1))
+        ax.tick_params(axis="x", labelsize=7 if n < 30 else 5)
+    else:
+        from matplotlib.ticker import MaxNLocator
+
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=10, integer=True))
+        ax.tick_params(axis="x", labelsize=7)
     ax.set_xlim(0.3, n + 0.7)
     ax.set_xlabel(f"{what} number")
     ax.grid(axis="y", alpha=0.3)
@@ -106,7 +122,7 @@ def utilisation_figure(*, tendon_utilisation: np.ndarray, bar_utilisation: np.nd
     _element_axis(ax_t, len(tendon_utilisation), "tendon")
     ax_t.set_ylabel("utilisation F / (kappa F_limit) [1]")
     _bars(ax_b, bar_utilisation, 0.0, 0.7, "bar buckling (3.13) / yield (3.14)", BAR_COLOR)
-    if bar_governing is not None:
+    if bar_governing is not None and len(bar_utilisation) <= MANY:
         for i, (u, g) in enumerate(zip(bar_utilisation, bar_governing)):
             ax_b.text(i + 1, u, str(g), rotation=90, fontsize=6, ha="center", va="bottom")
     _element_axis(ax_b, len(bar_utilisation), "bar")
@@ -126,7 +142,7 @@ def condition_figure(*, condition_number: np.ndarray, singular: np.ndarray | Non
     finite = np.where(np.isfinite(condition_number), condition_number, np.nan)
     _bars(ax, finite, 0.0, 0.6, "condition number", BAR_COLOR)
     if singular is not None:
-        for i in np.flatnonzero(np.asarray(singular, bool)):
+        for i in np.flatnonzero(np.asarray(singular, bool))[:MANY]:
             ax.text(i + 1, 0, "singular", rotation=90, fontsize=7, ha="center", va="bottom", color=LIMIT_COLOR)
     ax.axhline(1.0, color="0.5", linewidth=0.6)
     _element_axis(ax, len(condition_number), "bar")

@@ -389,3 +389,28 @@ def test_plot_errors(artifacts, tmp_path):
     bad = run_cli("plot", artifacts["statics"], "--format", "jpg", "-o", tmp_path)
     assert bad.returncode == 2 and "--format" in bad.stderr
     assert not any(tmp_path.iterdir())
+
+
+def test_large_structure_is_drawn_without_labels(tmp_path):
+    # A 1,000-bar prism: the structure as two line collections without numbers, element axes with a few ticks,
+    # force bars as one collection each (the per-element artists took minutes before).
+    from matplotlib.collections import LineCollection
+
+    from tenscli.generate.families import Prism
+    from tenscli.plot.draw import draw_structure, new_figure, structure_axes
+    from tenscli.plot.statics import utilisation_figure
+
+    g = Prism(n=1000, radius=2.0, height=1.0).build()
+    fig = new_figure()
+    ax = structure_axes(fig, 3)
+    art = draw_structure(ax, g.nodes, g.tendons, g.bars)
+    assert not ax.texts and len(art.collections) == 2
+    assert sum(len(pairs) for _, pairs in art.collections) == 4000
+    flat = g.nodes[:, :2]  # the same drawn in 2-D, where the collection's segments can be read back
+    art = draw_structure(structure_axes(new_figure(), 2), flat, g.tendons, g.bars)
+    art.update(flat + 0.1)  # animations move the collections
+    np.testing.assert_allclose(np.array(art.collections[1][0].get_segments())[:, 0], flat[g.bars[:, 0]] + 0.1)
+    fig = utilisation_figure(tendon_utilisation=np.full(3000, 0.5), bar_utilisation=np.full(1000, 0.4))
+    for axis in fig.axes:
+        assert len(axis.get_xticks()) <= 12
+        assert not axis.patches and any(isinstance(c, LineCollection) for c in axis.collections)

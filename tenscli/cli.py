@@ -522,6 +522,7 @@ def generate(
                                            show_default=False),
     output: Path = typer.Option(..., "-o", "--output", help="Write the structure file (YAML) here; - writes it to stdout.",
                                 show_default=False),
+    as_json: bool = typer.Option(False, "--json", help="Print a summary as JSON on stdout (not with -o -)."),
 ) -> None:
     """A structure file of a classic family: geometry, analytic self-stress, steel sections sized by its statics.
 
@@ -534,11 +535,20 @@ def generate(
     from tenscli.artifacts import write_text
     from tenscli.generate.stage import generate as make, parse_assignments
 
+    from tenscli.errors import StructureError
+    from tenscli.stdio import is_stdio
+
+    if as_json and is_stdio(output):
+        raise StructureError("--json with -o -: both would go to stdout; write the structure to a file")
     values = parse_assignments(parameters or [])
     command = " ".join(["tenscli generate", family, *(parameters or [])])
     doc = make(family, values, command)
     write_text(output, structure_yaml(doc), "the structure file")
-    if str(output) != "-":
+    if as_json:
+        typer.echo(json.dumps({"output": str(output), "name": doc.name, "family": family, "header": list(doc.header),
+                               "nodes": int(doc.nodes.shape[0]), "tendons": len(doc.tendons), "bars": len(doc.bars)},
+                              indent=2))
+    elif not is_stdio(output):
         typer.echo(f"{output}: {doc.name}: {doc.nodes.shape[0]} nodes, {len(doc.tendons)} tendons, {len(doc.bars)} bars")
 
 

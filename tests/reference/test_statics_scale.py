@@ -203,3 +203,14 @@ def test_tower30_statics_is_kkt_optimal(case):
     grad = 2 * problem.weights * x - np.concatenate([mu, np.zeros(M.shape[1] - problem.n_t)])
     lam, *_ = np.linalg.lstsq(M.T, grad, rcond=None)
     assert np.linalg.norm(M.T @ lam - grad) <= 1e-8 * np.linalg.norm(grad)
+
+
+def test_generate_json_summary(tmp_path):
+    import json
+
+    out = tmp_path / "p.yaml"
+    result = run_cli("generate", "prism", "n=5", "-o", out, "--json")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert (summary["name"], summary["nodes"], summary["tendons"], summary["bars"]) == ("prism5", 10, 15, 5)
+    assert out.read_text().startswith("# " + summary["header"][0])

@@ -1,8 +1,8 @@
 """Writing a structure file from arrays: the YAML text that ``tenscli generate`` and ``formfind`` emit.
 
 The text is written directly (one flow list per line, a 1-based number in a comment)
-rather than through a YAML emitter: PyYAML's emitter is pure Python and takes
-seconds for a 10,000-bar file. Floats are written with :func:`repr`, the shortest
+rather than through a YAML emitter: PyYAML's emitter is pure Python, slow for
+structures of thousands of elements. Floats are written with :func:`repr`, the shortest
 string that reads back as the same double, so a generated file round-trips exactly.
 """
 

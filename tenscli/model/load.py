@@ -40,8 +40,8 @@ class LoadedSpec:
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     """A safe loader that rejects a key given twice in one mapping (PyYAML keeps the last silently).
 
-    LibYAML's parser (``CSafeLoader``) where PyYAML has it: the pure-Python parser takes
-    tens of seconds for a 10,000-bar file.
+    LibYAML's parser (``CSafeLoader``) where PyYAML has it: the pure-Python parser's cost per
+    scalar dominates large files (README, "Generated structures and statics at size").
     """
 
 
@@ -208,7 +208,7 @@ def _bulk_lists(text: str) -> tuple[str, dict[str, list]]:
     A block qualifies only when every item is a flow list of decimal numbers (what
     ``tenscli generate`` writes, and what people type); it is then read here, as YAML
     would read it (integers as int, other numbers as float), and left out of the text
-    given to the YAML parser, whose per-scalar Python work takes seconds for large files.
+    given to the YAML parser, whose per-scalar Python work dominates large files.
     Anything else -- anchors, tags, block lists, quoted numbers -- stays with the parser.
     The line numbers of messages come from the original text (:class:`_Tree`).
     """

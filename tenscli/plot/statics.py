@@ -52,7 +52,7 @@ MANY = 40
 
 
 def _bars(ax, values: np.ndarray, offset: float, width: float, label: str, color, **kw):
-    """One bar per element; above MANY elements one line per element in a single collection (as fast for 10,000)."""
+    """One bar per element; above MANY elements one line per element in a single collection."""
     x = np.arange(1, len(values) + 1) + offset
     if len(values) > MANY:
         lines = ax.vlines(x, 0.0, np.nan_to_num(values), colors=color, linewidth=max(0.3, 300.0 / len(values)),

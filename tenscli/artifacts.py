@@ -80,7 +80,8 @@ def atomic_path(path: str | Path, what: str):
 
     path = Path(path)
     try:
-        special = not stat.S_ISREG(os.stat(path).st_mode) and not stat.S_ISDIR(os.stat(path).st_mode)
+        mode = os.stat(path).st_mode
+        special = not stat.S_ISREG(mode) and not stat.S_ISDIR(mode)
     except OSError:
         special = False
     if special:  # a device or pipe (-o /dev/null, a FIFO): written to directly, never renamed over

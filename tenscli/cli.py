@@ -116,7 +116,7 @@ def statics(
     from tenscli.artifacts import Provenance, write_artifact
     from tenscli.model.load import load_structure
     from tenscli.model.structure import Structure
-    from tenscli.report import format_statics
+    from tenscli.report import colliding_pairs, format_statics
     from tenscli.statics import analyse_statics, statics_datasets, statics_summary
 
     loaded = load_structure(structure)
@@ -133,9 +133,9 @@ def statics(
         write_artifact(output, stage="statics", provenance=provenance, datasets=statics_datasets(report))
     if not report.within_limits:
         colliding = summary["collision"].get("colliding") or []
-        shown = ", ".join(f"{a}/{b}" for a, b in colliding[:5]) + (f" and {len(colliding) - 5} more" if len(colliding) > 5 else "")
         _fail(f"{loaded.path}: a limit is violated: {summary['governing']['element'] if summary['governing'] else 'collision'}"
-              + (f"; {len(colliding)} colliding element pair(s) (elements numbered tendons first): {shown}" if colliding else ""),
+              + (f"; {len(colliding)} colliding element pair(s) (elements numbered tendons first): "
+                 f"{colliding_pairs(colliding)}" if colliding else ""),
               EXIT_LIMIT_VIOLATED)
 
 
@@ -461,13 +461,12 @@ def export_mjcf(
     from tenscli.mjcf import export_structure, export_summary, write_mjcf
     from tenscli.model.load import load_structure
     from tenscli.model.structure import Structure
-    from tenscli.stdio import STDOUT_NAME, is_stdio
+    from tenscli.stdio import STDOUT_NAME, is_stdio, json_not_stdout
 
     if timestep is not None and not timestep > 0:
         raise StructureError(f"--timestep: must be positive, got {timestep:g} s")
     to_stdout = is_stdio(output)
-    if to_stdout and as_json:
-        raise StructureError("--json with -o -: both would go to stdout; write the model to a file")
+    json_not_stdout(as_json, output, "the model")
     loaded = load_structure(structure)
     model = Structure.from_spec(loaded.spec)
     comment = f"tenscli {__version__} export-mjcf {Path(loaded.path).name} (sha256 {loaded.sha256})"
@@ -535,11 +534,9 @@ def generate(
     from tenscli.artifacts import write_text
     from tenscli.generate.stage import generate as make, parse_assignments
 
-    from tenscli.errors import StructureError
-    from tenscli.stdio import is_stdio
+    from tenscli.stdio import is_stdio, json_not_stdout
 
-    if as_json and is_stdio(output):
-        raise StructureError("--json with -o -: both would go to stdout; write the structure to a file")
+    json_not_stdout(as_json, output, "the structure")
     values = parse_assignments(parameters or [])
     command = " ".join(["tenscli generate", family, *(parameters or [])])
     doc = make(family, values, command)
@@ -569,15 +566,13 @@ def formfind(
     elements in the shape found are exit 3 naming them; nothing is written then.
     """
     from tenscli.artifacts import write_text
-    from tenscli.errors import StructureError
     from tenscli.formfind.stage import run_formfind
     from tenscli.generate.document import structure_yaml
     from tenscli.model.load import load_structure
     from tenscli.model.structure import Structure
-    from tenscli.stdio import is_stdio
+    from tenscli.stdio import is_stdio, json_not_stdout
 
-    if as_json and is_stdio(output):
-        raise StructureError("--json with -o -: both would go to stdout; write the structure to a file")
+    json_not_stdout(as_json, output, "the structure")
     loaded = load_structure(spec_file)
     result = run_formfind(Structure.from_spec(loaded.spec), loaded.path, loaded.sha256)
     write_text(output, structure_yaml(result.document), "the structure file")

@@ -20,6 +20,11 @@ def _most_utilised(rows: list[dict], kind: str) -> tuple[list[dict], str]:
     return top, f"  ... the {TABLE_TOP} most utilised of {len(rows)} {kind}s; --json or the artifact has every one"
 
 
+def colliding_pairs(colliding: list, shown: int = 5) -> str:
+    """``'3001/3002, 3001/4000 and 998 more'``: the first pairs of 1-based element numbers."""
+    return ", ".join(f"{a}/{b}" for a, b in colliding[:shown]) + (f" and {len(colliding) - shown} more" if len(colliding) > shown else "")
+
+
 def format_statics(summary: dict) -> str:
     """The compact statics report: cases, governing limit, per-element table (the most utilised
     elements of a large structure), reactions, checks."""
@@ -61,8 +66,7 @@ def format_statics(summary: dict) -> str:
         lines.append("  reactions: " + ", ".join(f"{r['node']}{r['direction']} {_fmt(r['force [N]'], '.3f')} N" for r in s["reactions"]))
     c = s["collision"]
     if c["enabled"]:
-        shown = ", ".join(f"{a}/{b}" for a, b in c["colliding"][:5]) + (" ..." if len(c["colliding"]) > 5 else "")
-        verdict = f"{len(c['colliding'])} colliding pair(s) {shown}" if c["colliding"] else "no collisions"
+        verdict = f"{len(c['colliding'])} colliding pair(s) {colliding_pairs(c['colliding'])}" if c["colliding"] else "no collisions"
         lines.append(f"  collision: {c['pairs_checked']} pairs checked, min clearance {_fmt(c['min_clearance [m]'], '.4g')} m, {verdict}")
     else:
         lines.append("  collision: not checked")

@@ -189,7 +189,7 @@ def short_tendons_full(problem) -> tuple[int, ...]:
     n_t, nx = problem.n_t, problem.M.shape[1]
     I_t = sparse.eye(nx, format="csc")[:n_t]
     G = sparse.bmat([[-I_t, -sparse.eye(n_t)], [None, -sparse.eye(n_t)]], format="csc")
-    A = sparse.hstack([problem.M, sparse.csc_matrix((problem.M.shape[0], n_t))], format="csc")
+    A = sparse.hstack([sparse.csc_matrix(problem.M), sparse.csc_matrix((problem.M.shape[0], n_t))], format="csc")
     _, z = _conic_qp(np.zeros(nx + n_t), np.concatenate([np.zeros(nx), np.ones(n_t)]), A, problem.b, G,
                      np.concatenate([-problem.alpha, np.zeros(n_t)]))
     slack = z[nx:] if z is not None else np.zeros(n_t)

@@ -247,17 +247,9 @@ def _diagnose(problem: StaticsProblem, structure: Structure, case: str, rank: in
     consistent = np.linalg.lstsq(problem.M, problem.b, rcond=None)[0]
     if np.linalg.norm(problem.M @ consistent - problem.b) > 1e-9 * max(1.0, np.linalg.norm(problem.b)):
         return _no_equilibrium(structure, case), ()
-    # Elastic LP: min sum(s) s.t. M x = b, F_t + s >= alpha, s >= 0, over (x, s).
-    n_t = problem.n_t
-    I_t = np.eye(nx)[:n_t]
-    G = np.block([[-I_t, -np.eye(n_t)], [np.zeros((n_t, nx)), -np.eye(n_t)]])
-    h = np.concatenate([-problem.alpha, np.zeros(n_t)])
-    status, z = _conic_qp(
-        np.zeros(nx + n_t), np.concatenate([np.zeros(nx), np.ones(n_t)]),
-        np.hstack([problem.M, np.zeros((problem.M.shape[0], n_t))]), problem.b, G, h,
-    )
-    slack = z[nx:] if z is not None else np.zeros(n_t)
-    short = tuple(int(i) for i in np.flatnonzero(slack > 1e-6 * problem.alpha))
+    from tenscli.sparse_statics import short_tendons_full
+
+    short = short_tendons_full(problem)  # the elastic LP, the same for dense and sparse M
     return _short_message(structure, case, short, nx - rank, problem), short
 
 
@@ -540,6 +532,12 @@ def bar_label(structure: Structure, i: int) -> str:
     """``'bar 2 (2-3)'`` for 0-based bar i."""
     a, b = structure.bars[i] + 1
     return f"bar {i + 1} ({a}-{b})"
+
+
+def element_label(structure: Structure, e: int) -> str:
+    """``tendon_label`` or ``bar_label`` of 0-based element e of S = [S_t; S_b]."""
+    nt = structure.n_tendons
+    return tendon_label(structure, e) if e < nt else bar_label(structure, e - nt)
 
 
 def statics_summary(report: StaticsReport) -> dict:

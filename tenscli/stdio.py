@@ -87,6 +87,12 @@ def no_stdout(path, what: str, remedy: str = "give a file name") -> None:
         raise StructureError(f"-o -: {what} cannot go to standard output; {remedy}")
 
 
+def json_not_stdout(as_json: bool, output, what: str) -> None:
+    """Refuse ``--json`` together with ``-o -``: the summary and the file would both go to stdout."""
+    if as_json and is_stdio(output):
+        raise StructureError(f"--json with -o -: both would go to stdout; write {what} to a file")
+
+
 def distinct_output(output, inputs) -> None:
     """Refuse an output path that is one of the command's input files (it would be overwritten).
 

@@ -35,38 +35,27 @@ class Manipulability:
 def bar_jacobians(
     P: np.ndarray, tendons: np.ndarray, bars: np.ndarray, supported: np.ndarray | None = None
 ) -> list[np.ndarray]:
-    """J_b for each bar: rows are the tendons attached to the bar, columns the bar's free coordinates.
+    """J_b for each bar: rows are the tendons attached to the bar (by tendon number), columns the bar's free
+    coordinates (start node first), from the length Jacobian of Eq. (3.4)-(3.5).
 
-    ``supported`` (n_nodes, dim) bool marks fixed coordinates (default: none). The rows of
-    bar (i, j) are those of the length Jacobian (Eq. 3.4-3.5): -u_e at a tendon's start
-    node, +u_e at its end; the tendons at each node come from a node-to-tendon index,
-    so the cost is linear in the structure's size.
+    ``supported`` (n_nodes, dim) bool marks fixed coordinates (default: none).
     """
     n, dim = P.shape
     tendons = np.asarray(tendons, dtype=int).reshape(-1, 2)
-    t = P[tendons[:, 1]] - P[tendons[:, 0]]
-    u = t / np.linalg.norm(t, axis=1, keepdims=True)
+    bars = np.asarray(bars, dtype=int).reshape(-1, 2)
     free = np.ones((n, dim), bool) if supported is None else ~np.asarray(supported, bool)
-    ends = tendons.reshape(-1)
-    order = np.argsort(ends, kind="stable")
-    starts = np.searchsorted(ends[order], np.arange(n + 1))
-    at_node = [order[starts[k]:starts[k + 1]] // 2 for k in range(n)]
-    out = []
-    for i, j in bars:
-        rows = np.union1d(at_node[i], at_node[j])
-        blocks = []
-        for node in (i, j):
-            sign = (tendons[rows, 1] == node).astype(float) - (tendons[rows, 0] == node)
-            blocks.append((sign[:, None] * u[rows])[:, free[node]])
-        out.append(np.hstack(blocks))
-    return out
+    J, count = _padded_jacobians(P, tendons, bars)
+    columns = free[bars].reshape(len(bars), 2 * dim)
+    J = J.reshape(len(bars), J.shape[1], 2 * dim)
+    return [J[b, : count[b]][:, columns[b]] for b in range(len(bars))]
 
 
-def _padded_jacobians(P: np.ndarray, tendons: np.ndarray, bars: np.ndarray) -> np.ndarray:
-    """Every bar's J_b of :func:`bar_jacobians` before columns are dropped, zero-padded to one row count.
+def _padded_jacobians(P: np.ndarray, tendons: np.ndarray, bars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every bar's J_b before fixed columns are dropped, zero-padded to one row count, and each bar's row count.
 
     Shape ``(n_b, rows, 2, dim)``: row r of bar b is its r-th tendon (by tendon number), block 0
-    the bar's start node, block 1 its end node. Zero rows do not change singular values.
+    the bar's start node, block 1 its end node (-u_e at a tendon's start, +u_e at its end).
+    Zero rows do not change singular values.
     """
     n, dim = P.shape
     t = P[tendons[:, 1]] - P[tendons[:, 0]]
@@ -94,7 +83,8 @@ def _padded_jacobians(P: np.ndarray, tendons: np.ndarray, bars: np.ndarray) -> n
     rows = int(slot.max()) + 1 if slot.size else 0
     J = np.zeros((len(bars), rows, 2, dim))
     np.add.at(J, (b, slot, side_of[node]), sign[:, None] * u[e])
-    return J
+    count = np.bincount(b_sorted[new_row], minlength=len(bars))
+    return J, count
 
 
 def manipulability(
@@ -109,10 +99,9 @@ def manipulability(
     tendons = np.asarray(tendons, dtype=int).reshape(-1, 2)
     bars = np.asarray(bars, dtype=int).reshape(-1, 2)
     free = np.ones((n, dim), bool) if supported is None else ~np.asarray(supported, bool)
-    J = _padded_jacobians(P, tendons, bars)
+    J, count = _padded_jacobians(P, tendons, bars)
     columns = free[bars].reshape(len(bars), 2 * dim)  # the bar's free coordinates, start node first
     J = J.reshape(len(bars), J.shape[1], 2 * dim)
-    count = np.bincount(np.flatnonzero(np.abs(J).sum(axis=2).ravel() > 0) // max(J.shape[1], 1), minlength=len(bars))
     smin, smax = np.zeros(len(bars)), np.zeros(len(bars))
     patterns, group = np.unique(columns, axis=0, return_inverse=True)
     for g, mask in enumerate(patterns):

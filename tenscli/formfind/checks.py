@@ -97,7 +97,9 @@ def _prestress_stability(s, P, F_t, free_rows, rigid) -> tuple[bool, float]:
     bars = equilibrium_matrix(P, s.bars)[free_rows].T  # d L_b = bars @ dp: rigid bars keep it zero
     N = dense_null(bars) if bars.size else np.eye(free_rows.size)
     if rigid:  # drop the free rigid-body motions (no stiffness by construction)
-        basis = _rigid_motions(P)[:, free_rows].T
+        from tenscli.model.structure import rigid_motions
+
+        basis = np.array([f.reshape(-1) for f in rigid_motions(P)])[:, free_rows].T
         Q, _ = np.linalg.qr(basis)
         N = N - Q @ (Q.T @ N)
         U, sv, _ = np.linalg.svd(N, full_matrices=False)
@@ -108,12 +110,3 @@ def _prestress_stability(s, P, F_t, free_rows, rigid) -> tuple[bool, float]:
     scale = max(float(np.max(np.abs(np.linalg.eigvalsh(K)))), 1e-300)
     return bool(values[0] > 1e-9 * scale), float(values[0])
 
-
-def _rigid_motions(P: np.ndarray) -> np.ndarray:
-    """The rigid-body velocity fields of the nodes, rows ``(3 or 6, n dim)``."""
-    n, dim = P.shape
-    if dim == 2:
-        fields = [np.tile([1.0, 0.0], (n, 1)), np.tile([0.0, 1.0], (n, 1)), np.column_stack([-P[:, 1], P[:, 0]])]
-    else:
-        fields = [np.tile(e, (n, 1)) for e in np.eye(3)] + [np.cross(e, P) for e in np.eye(3)]
-    return np.array([f.reshape(-1) for f in fields])

@@ -49,7 +49,7 @@ def run_formfind(structure, source: str = "", sha256: str = "") -> FormfindResul
     """Carry out ``structure.spec.formfind``; InfeasibleError when the shape found fails a check."""
     from tenscli.formfind.checks import check_shape
     from tenscli.formfind.fdm import force_density_method
-    from tenscli.statics import bar_label, half_bar_weights, tendon_label
+    from tenscli.statics import element_label, half_bar_weights, tendon_label
 
     s = structure
     spec = s.spec.formfind
@@ -88,8 +88,7 @@ def run_formfind(structure, source: str = "", sha256: str = "") -> FormfindResul
         raise InfeasibleError(f"formfind: the shape found has {checks.mechanisms} infinitesimal mechanism(s) that the "
                               f"prestress does not stabilise (smallest tangent stiffness {checks.min_stiffness:.3g} N/m)")
     if s.collision_check and checks.colliding:
-        nt = s.n_tendons
-        a, b = (tendon_label(s, e) if e < nt else bar_label(s, e - nt) for e in checks.colliding[0])
+        a, b = (element_label(s, e) for e in checks.colliding[0])
         raise InfeasibleError(f"formfind: {len(checks.colliding)} element pair(s) collide in the shape found, e.g. {a} and {b}")
     header = (f"Made by tenscli {__version__} formfind from {source} (sha256 {sha256}): {how}",
               f"states of self-stress {checks.states_of_self_stress}, infinitesimal mechanisms {checks.mechanisms} "

@@ -109,22 +109,18 @@ def generate(family: str, values: dict[str, Any], command: str = "") -> Structur
             doc = _document(params, geometry, radius, header)
     if params.collision:
         from tenscli.checks.collision import collisions
+        from tenscli.statics import element_label
 
         s = _structure(doc)
         report = collisions(s.nodes, s.elements, s.element_radii)
         if report.colliding.any():
             k = int(np.flatnonzero(report.colliding)[0])
-            a, b = (_element_name(s, e) for e in report.pairs[k])
+            a, b = (element_label(s, e) for e in report.pairs[k])
             raise InfeasibleError(f"generate {family}: {int(report.colliding.sum())} element pair(s) collide, e.g. {a} and "
                                   f"{b} (clearance {report.clearance[k]:.3g} m); give thinner sections "
                                   "(tendon_radius, bar_radius), a larger structure, or collision=false")
     return doc
 
-
-def _element_name(s, e: int) -> str:
-    from tenscli.statics import bar_label, tendon_label
-
-    return tendon_label(s, e) if e < s.n_tendons else bar_label(s, e - s.n_tendons)
 
 
 def parse_assignments(items: list[str]) -> dict[str, Any]:

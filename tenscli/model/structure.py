@@ -381,15 +381,18 @@ class Structure:
         A rigid motion is v_i = v + omega x p_i; each fixed direction removes
         one linear combination. In 2-D there are 3 motions, in 3-D 6.
         """
-        P = self.nodes
-        n, dim = P.shape
-        if dim == 2:
-            basis = [np.tile([1.0, 0.0], (n, 1)), np.tile([0.0, 1.0], (n, 1)), np.column_stack([-P[:, 1], P[:, 0]])]
-        else:
-            basis = [np.tile(e, (n, 1)) for e in np.eye(3)] + [np.cross(e, P) for e in np.eye(3)]
+        basis = rigid_motions(self.nodes)
         M = np.column_stack([b[self.supported] for b in basis]) if self.supported.any() else np.zeros((0, len(basis)))
         rank = np.linalg.matrix_rank(M) if M.size else 0
         return len(basis) - int(rank)
+
+
+def rigid_motions(P: np.ndarray) -> list[np.ndarray]:
+    """The rigid-body velocity fields v_i = v + omega x p_i of nodes ``P (n, dim)``: 3 in 2-D, 6 in 3-D, each (n, dim)."""
+    n, dim = P.shape
+    if dim == 2:
+        return [np.tile([1.0, 0.0], (n, 1)), np.tile([0.0, 1.0], (n, 1)), np.column_stack([-P[:, 1], P[:, 0]])]
+    return [np.tile(e, (n, 1)) for e in np.eye(3)] + [np.cross(e, P) for e in np.eye(3)]
 
 
 def describe_directions(mask: np.ndarray) -> list[str]:

@@ -33,7 +33,7 @@ from tenscli.plan.expressions import ExpressionError, ShapeExpression, compile_e
 from tenscli.plan.forces import ForceState, force_state
 from tenscli.plan.shapes import second_order_curve
 from tenscli.plan.spec import PlanSpec
-from tenscli.statics import bar_label, tendon_label
+from tenscli.statics import bar_label, element_label, tendon_label
 
 #: Inequalities are imposed this much (relative) inside their bounds, so that the
 #: independent verification with the exact bounds passes despite rounding.
@@ -269,8 +269,7 @@ class PlanContext:
         return bar_label(self.structure, i)
 
     def element_label(self, e: int) -> str:
-        nt = self.structure.n_tendons
-        return self.tendon_label(e) if e < nt else self.bar_label(e - nt)
+        return element_label(self.structure, e)
 
     # -- one step -------------------------------------------------------------------
     def equality_blocks(self, k: int, P: np.ndarray) -> list[Block]:

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tenscli import __version__, interrupts, schema
-from tenscli.errors import ArtifactError
+from tenscli.errors import ArtifactError, TenscliError
 
 if TYPE_CHECKING:
     from tenscli.stdio import Input
@@ -107,6 +107,8 @@ def atomic_path(path: str | Path, what: str):
         except OSError as exc:
             raise ArtifactError(f"{path}: cannot write {what}: {exc.strerror or exc}") from None
         return
+    if not path.name or path.name == ".." or os.path.isdir(path):
+        raise ArtifactError(f"{str(path)!r}: cannot write {what}: a directory, not a file name")
     _remove_stale_temporaries(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
@@ -114,11 +116,19 @@ def atomic_path(path: str | Path, what: str):
         interrupts.check()  # a signal the interpreter dropped (tenscli.interrupts) still stops the rename
         os.replace(tmp, path)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
+        _discard(tmp)
         raise ArtifactError(f"{path}: cannot write {what}: {exc.strerror or exc}") from None
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        _discard(tmp)
         raise
+
+
+def _discard(tmp: Path) -> None:
+    """Remove a temporary file if it exists; a directory that cannot be written (read-only, a file) keeps none."""
+    try:
+        tmp.unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def _remove_stale_temporaries(path: Path) -> None:
@@ -139,26 +149,30 @@ def _remove_stale_temporaries(path: Path) -> None:
             pass
 
 
-def write_artifact(
-    path: str | Path,
-    *,
-    stage: str,
-    provenance: Provenance,
-    datasets: dict[str, Dataset],
-    attrs: dict[str, Any] | None = None,
-) -> None:
-    """Write an artifact atomically: built in memory, written to a temporary file beside ``path``, renamed.
+class NonFiniteError(TenscliError, ArithmeticError):
+    """A NaN or an infinity about to be written to an artifact: a stage's numeric guard missed it (a bug)."""
 
-    HDF5 never touches the disk: the file image is built in memory and written with
-    plain file I/O, so a full disk or an unwritable directory is an ``OSError`` that
-    :func:`atomic_path` reports (naming ``path``) after removing the temporary file.
+
+def refuse_non_finite(stage: str, datasets: dict[str, Dataset], attrs: dict[str, Any] | None) -> None:
+    """Raise :class:`NonFiniteError` naming the first dataset or attribute of a ``stage`` artifact that holds NaN or inf.
+
+    The last guard of issue 16: every stage checks its own numbers and answers with its own exit code;
+    what reaches this point unchecked is an internal error, and nothing is written.
     """
-    from tenscli.stdio import no_stdout
+    def bad(value) -> int:
+        data = np.asarray(value)
+        return int(data.size - np.count_nonzero(np.isfinite(data))) if data.dtype.kind in "fc" else 0
 
-    no_stdout(path, "an HDF5 artifact")
-    image = hdf5_image(stage=stage, provenance=provenance, datasets=datasets, attrs=attrs)
-    with atomic_path(path, "artifact") as tmp:
-        write_bytes(tmp, image)
+    for name, ds in datasets.items():
+        count = bad(ds.data)
+        if count:
+            raise NonFiniteError(f"{stage} artifact: dataset {name} holds {count} non-finite value(s); nothing was written")
+        for key, value in ds.attrs.items():
+            if bad(value):
+                raise NonFiniteError(f"{stage} artifact: attribute {key} of dataset {name} is not finite; nothing was written")
+    for key, value in (attrs or {}).items():
+        if bad(value):
+            raise NonFiniteError(f"{stage} artifact: attribute {key} is not finite; nothing was written")
 
 
 def write_text(path, text: str, what: str) -> None:
@@ -190,8 +204,13 @@ def hdf5_image(
     datasets: dict[str, Dataset],
     attrs: dict[str, Any] | None = None,
 ) -> bytes:
-    """The bytes of an artifact's HDF5 file (layout in the module docstring), built in memory."""
+    """The bytes of an artifact's HDF5 file (layout in the module docstring), built in memory.
+
+    Raises :class:`NonFiniteError` (nothing is built) if a dataset or attribute holds NaN or inf.
+    """
     import h5py
+
+    refuse_non_finite(stage, datasets, attrs)
 
     # The core driver without a backing store: the file lives in memory only, and its image is
     # the same bytes that HDF5 would have written to a disk file.

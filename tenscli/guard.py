@@ -2,8 +2,8 @@
 
 :func:`guarded` wraps each command of :mod:`tenscli.cli`: a :class:`~tenscli.errors.TenscliError`
 becomes ``tenscli: error: MESSAGE`` and its exit code, an interrupt (Ctrl-C, SIGTERM) the line
-saying what was interrupted and 128 + the signal, and an output path that is one of the inputs is
-refused before the command runs.
+saying what was interrupted and 128 + the signal, and an output path that is one of the inputs, or
+under a file, is refused before the command runs.
 """
 
 from __future__ import annotations
@@ -36,15 +36,16 @@ def _path_arguments(kwargs: dict):
 def guarded(command):
     """Map :class:`TenscliError` to one stderr line and its exit code (STYLE.md habit 6).
 
-    Before the command runs, an output path that is one of its inputs is refused (exit 2).
+    Before the command runs, an output path that is one of its inputs, or under a file, is refused (exit 2).
     """
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
-        from tenscli.stdio import distinct_output
+        from tenscli.stdio import distinct_output, reachable_output
 
         try:
             distinct_output(kwargs.get("output"), list(_path_arguments(kwargs)))
+            reachable_output(kwargs.get("output"))
             done = command(*args, **kwargs)
             interrupts.check()
             return done

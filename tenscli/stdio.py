@@ -113,6 +113,21 @@ def distinct_output(output, inputs) -> None:
                                  "give another output path")
 
 
+def reachable_output(output) -> None:
+    """Refuse, before any work, an output path under a file (``-o notes.txt/out.h5``).
+
+    A missing directory is left to the command (plot and export create theirs); whether a
+    directory can be written is learnt when writing (:func:`tenscli.artifacts.atomic_path`).
+    """
+    if output is None or is_stdio(output):
+        return
+    for ancestor in Path(output).parents:
+        if ancestor.exists():
+            if not ancestor.is_dir():
+                raise StructureError(f"-o {output}: {ancestor} is a file, not a directory; nothing was computed")
+            return
+
+
 def write_stdout(text: str) -> None:
     """Write ``text`` to standard output as UTF-8 bytes (the same bytes as a file written with ``-o FILE``).
 

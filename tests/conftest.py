@@ -14,6 +14,12 @@ STRUCTURES = ROOT / "structures"
 BAD = Path(__file__).resolve().parent / "data" / "bad"
 
 
+def pytest_collection_modifyitems(session, config, items):
+    """The scan of every artifact the session wrote (tests/integration/test_artifact_scan.py) runs last."""
+    last = [item for item in items if item.nodeid.startswith("tests/integration/test_artifact_scan.py")]
+    items[:] = [item for item in items if item not in last] + last
+
+
 def load(name: str):
     """The numeric Structure of ``structures/<name>.yaml``."""
     from tenscli.model.load import load_structure

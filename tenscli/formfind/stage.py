@@ -18,6 +18,7 @@ from tenscli import __version__
 from tenscli.errors import InfeasibleError, StructureError
 from tenscli.formfind.checks import ShapeChecks
 from tenscli.generate.document import StructureDocument, document_of
+from tenscli.model.structure import node_out_of_range
 
 
 class FormfindResult(NamedTuple):
@@ -58,7 +59,8 @@ def run_formfind(structure, source: str = "", sha256: str = "") -> FormfindResul
         raise StructureError(f"{source}: no formfind section: say how to find the shape (method: force_density or target_shape)")
     fixed_nodes = (np.flatnonzero(s.supported.any(axis=1)) if spec.fixed is None else np.asarray(spec.fixed, int) - 1)
     if fixed_nodes.size and (fixed_nodes.min() < 0 or fixed_nodes.max() >= s.n_nodes):
-        raise StructureError(f"formfind.fixed: node out of range; the structure has {s.n_nodes} nodes")
+        bad = int(fixed_nodes[(fixed_nodes < 0) | (fixed_nodes >= s.n_nodes)][0]) + 1
+        raise StructureError(f"formfind.fixed: {node_out_of_range(bad, s.n_nodes)}")
     if spec.method == "force_density":
         q = _densities(s, spec)
         fixed = np.zeros_like(s.supported)

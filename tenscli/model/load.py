@@ -187,12 +187,49 @@ def _describe(error: dict[str, Any], root_model: type[BaseModel] = StructureSpec
         return loc, f"unknown key '{key}'{hint}"
     if kind == "missing":
         return loc, "required key is missing"
+    if kind == "model_type" or kind == "dict_type":
+        return loc, f"expected a mapping of keys (got {_shown(error.get('input'))})"
+    if kind in _BOUNDS:
+        accepted = _accepted_range(loc, root_model)
+        if accepted:
+            return loc, f"must be {accepted} (got {error['input']!r})"
     message = error["msg"]
     if message.startswith("Value error, "):
         message = message[len("Value error, ") :]
     if "input" in error and kind not in ("missing",) and not isinstance(error["input"], (dict, list)):
         message += f" (got {error['input']!r})"
     return loc, message
+
+
+_BOUNDS = ("greater_than", "greater_than_equal", "less_than", "less_than_equal")
+
+
+def _shown(value: Any) -> str:
+    """A short form of a YAML value in a message: lists and mappings by their kind."""
+    if isinstance(value, list):
+        return "a list"
+    return repr(value) if not isinstance(value, str) or len(value) <= 40 else repr(value[:40] + "...")
+
+
+def _accepted_range(loc: Loc, root_model: type[BaseModel]) -> str:
+    """What a bounded number field accepts, e.g. ``in [1e-06, 10]`` or ``> 0``; "" if ``loc`` is no such field."""
+    model = _model_at(loc[:-1], root_model)
+    if isinstance(loc[-1], str):  # a field of a record: its constraints are the field's
+        field = model.model_fields.get(loc[-1]) if model else None
+        metadata = field.metadata if field else []
+    else:  # an item of a list (a coordinate): the constraints of the item type, Annotated[float, Field(...)]
+        annotation: Any = root_model
+        for part in loc:
+            annotation = _unwrap(annotation, part) if annotation is not None else None
+        inner = typing.get_args(annotation)[1:] if typing.get_origin(annotation) is typing.Annotated else ()
+        metadata = [m for info in inner for m in getattr(info, "metadata", ())]
+    bounds = {key: getattr(m, key) for m in metadata for key in ("gt", "ge", "lt", "le") if hasattr(m, key)}
+    low = f"({bounds['gt']:g}" if "gt" in bounds else f"[{bounds['ge']:g}" if "ge" in bounds else ""
+    high = f"{bounds['lt']:g})" if "lt" in bounds else f"{bounds['le']:g}]" if "le" in bounds else ""
+    if low and high:
+        return f"in {low}, {high}"
+    signs = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+    return " ".join(f"{signs[key]} {value:g}" for key, value in bounds.items())
 
 
 def _syntax_error(path: str, exc: yaml.YAMLError) -> StructureError:

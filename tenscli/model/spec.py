@@ -16,30 +16,44 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BeforeValidator, Field, model_validator
 
-from tenscli.model.base import DIRECTIONS, Direction, PositiveFloat, Strict as _Strict
+from tenscli.model.base import DIRECTIONS, Direction, Strict as _Strict
 from tenscli.formfind.spec import FormfindSpec
 from tenscli.plan.spec import PlanSpec
 
 __all__ = ["DIRECTIONS", "Direction", "StructureSpec", "json_schema"]
 
 
-class Material(_Strict):
-    """An isotropic linear-elastic material (thesis Table A.1)."""
+#: The largest coordinate magnitude [m]: a structure a thousand kilometres across is a unit error, and
+#: beyond it lengths and the coincidence tolerance (relative to the structure's size) lose their meaning.
+COORDINATE_MAX = 1e6
+Coordinate = Annotated[float, Field(ge=-COORDINATE_MAX, le=COORDINATE_MAX)]
 
-    density: PositiveFloat = Field(description="Mass density rho [kg/m^3].")
-    youngs_modulus: PositiveFloat = Field(description="Young's modulus E [N/m^2].")
-    yield_stress: PositiveFloat = Field(description="Yield stress sigma_yield [N/m^2].")
+#: Cross-section radii [m]: a micrometre fibre to a 10 m column; beyond, the section is a typing error.
+RADIUS_MIN, RADIUS_MAX = 1e-6, 10.0
+
+
+class Material(_Strict):
+    """An isotropic linear-elastic material (thesis Table A.1).
+
+    The ranges span every engineering material (foams and hydrogels to carbon nanotubes);
+    a value outside them is a typing or unit error, and would give infinite or zero forces.
+    """
+
+    density: float = Field(ge=1e-3, le=1e5, description="Mass density rho [kg/m^3], in [1e-3, 1e5].")
+    youngs_modulus: float = Field(ge=1e3, le=1e13, description="Young's modulus E [N/m^2], in [1e3, 1e13].")
+    yield_stress: float = Field(ge=1.0, le=1e11, description="Yield stress sigma_yield [N/m^2], in [1, 1e11].")
     damping: float = Field(
         0.0,
         ge=0,
-        description="Tendon damping coefficient d_damp of Eq. (2.15) [N s/m]; used for tendons only.",
+        le=1e9,
+        description="Tendon damping coefficient d_damp of Eq. (2.15) [N s/m], in [0, 1e9]; used for tendons only.",
     )
 
 
 class BarSection(_Strict):
     """A round tube (inner_radius 0 for a solid rod)."""
 
-    outer_radius: PositiveFloat = Field(description="Outer radius r_bout [m].")
+    outer_radius: float = Field(ge=RADIUS_MIN, le=RADIUS_MAX, description="Outer radius r_bout [m], in [1e-6, 10].")
     inner_radius: float = Field(0.0, ge=0, description="Inner radius r_bin [m], below outer_radius.")
 
     @model_validator(mode="after")
@@ -54,7 +68,7 @@ class BarSection(_Strict):
 class TendonSection(_Strict):
     """A solid round tendon."""
 
-    radius: PositiveFloat = Field(description="Tendon radius r_t [m].")
+    radius: float = Field(ge=RADIUS_MIN, le=RADIUS_MAX, description="Tendon radius r_t [m], in [1e-6, 10].")
 
 
 def _pair_to_record(value: Any) -> Any:
@@ -156,9 +170,10 @@ class StructureSpec(_Strict):
     name: str = Field(description="Short name of the structure.")
     description: str = Field("", description="Free text.")
     dimension: Literal[2, 3] = Field(description="2 for a planar structure, 3 for a spatial one.")
-    nodes: list[list[float]] = Field(
+    nodes: list[list[Coordinate]] = Field(
         min_length=2,
-        description="Node coordinates p_i [m], node i+1 on line i; [x, y] in 2-D (a third entry must be 0), [x, y, z] in 3-D.",
+        description="Node coordinates p_i [m], node i+1 on line i; [x, y] in 2-D (a third entry must be 0), [x, y, z] "
+                    "in 3-D; each in [-1e6, 1e6].",
     )
     tendons: list[Element] = Field(description="Tendon connectivity S_t, rows [start, end], 1-based nodes.")
     bars: list[Element] = Field(min_length=1, description="Bar connectivity S_b, rows [start, end], 1-based nodes.")

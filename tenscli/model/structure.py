@@ -49,6 +49,11 @@ def _pick(name: str | None, default: str | None, table: dict, what: str, loc: tu
     return chosen
 
 
+def node_out_of_range(node, n: int) -> str:
+    """The sentence for a node number outside 1..n (nodes count from 1, as in S_t and S_b)."""
+    return f"node {node} is out of range: nodes count from 1 to {n}"
+
+
 def check_topology(spec: StructureSpec) -> None:
     """Raise :class:`TopologyProblem` for the first broken whole-structure rule."""
     dim = spec.dimension
@@ -77,7 +82,7 @@ def check_topology(spec: StructureSpec) -> None:
     for s, support in enumerate(spec.supports):
         loc = ("supports", s)
         if not 1 <= support.node <= n:
-            raise TopologyProblem(loc + ("node",), f"support of node {support.node}: node out of range; the structure has {n} nodes")
+            raise TopologyProblem(loc + ("node",), f"support of node {support.node}: {node_out_of_range(support.node, n)}")
         if support.node in supported:
             raise TopologyProblem(loc + ("node",), f"node {support.node} has two support entries; list its directions in one")
         supported.add(support.node)
@@ -87,7 +92,7 @@ def check_topology(spec: StructureSpec) -> None:
     for j, load in enumerate(spec.loads):
         loc = ("loads", j)
         if not 1 <= load.node <= n:
-            raise TopologyProblem(loc + ("node",), f"load on node {load.node}: node out of range; the structure has {n} nodes")
+            raise TopologyProblem(loc + ("node",), f"load on node {load.node}: {node_out_of_range(load.node, n)}")
         if len(load.force) != dim:
             raise TopologyProblem(loc + ("force",), f"load on node {load.node}: expected {dim} force components, got {len(load.force)}")
     for j, name in enumerate(spec.controlled or []):
@@ -96,7 +101,7 @@ def check_topology(spec: StructureSpec) -> None:
         if not (node.isascii() and node.isdigit()) or direction not in DIRECTIONS[:dim]:
             raise TopologyProblem(loc, f"'{name}': expected a node number and a direction, e.g. 3y")
         if not 1 <= int(node) <= n:
-            raise TopologyProblem(loc, f"'{name}': node {node} is out of range; the structure has {n} nodes")
+            raise TopologyProblem(loc, f"'{name}': {node_out_of_range(node, n)}")
         if any(su.node == int(node) and direction in su.fixed for su in spec.supports):
             raise TopologyProblem(loc, f"'{name}' is fixed by a support and cannot be controlled")
     if spec.gravity is not None and len(spec.gravity) != dim:
@@ -162,7 +167,7 @@ def _check_elements(spec: StructureSpec, P: np.ndarray, size: float) -> None:
             problems.append((g, rule, loc + ("nodes",), f"{text}: {message(g)}"))
 
     out = (every < 1) | (every > n)
-    first(out.any(axis=1), 0, lambda g: f"node {int(every[g][out[g]][0])} is out of range; the structure has {n} nodes")
+    first(out.any(axis=1), 0, lambda g: node_out_of_range(int(every[g][out[g]][0]), n))
     valid = ~out.any(axis=1)
     first(valid & (every[:, 0] == every[:, 1]), 1, lambda g: f"an element from node {every[g, 0]} to itself")
     key = np.sort(every, axis=1)

@@ -14,7 +14,7 @@ from tests.conftest import run_cli
 
 
 def _damaged(src, tmp_path, edit):
-    path = tmp_path / src.name
+    path = tmp_path / f"damaged-{src.name}"  # left out of the non-finite scan (test_artifact_scan.py)
     shutil.copy(src, path)
     with h5py.File(path, "r+") as f:
         edit(f)

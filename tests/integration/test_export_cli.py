@@ -119,7 +119,7 @@ def test_damaged_artifacts_are_refused(sim, tmp_path):
 
     for fmt in ("vtk", "csv"):
         for damage, words in (("delete", "dataset 'tendon_forces' is missing"), ("nan", "not finite")):
-            copy = tmp_path / f"{damage}_{fmt}.h5"
+            copy = tmp_path / f"damaged-{damage}_{fmt}.h5"  # left out of the non-finite scan
             shutil.copy(sim, copy)
             with h5py.File(copy, "r+") as f:
                 if damage == "delete":

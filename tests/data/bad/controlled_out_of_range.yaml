@@ -1,4 +1,4 @@
-# expect: '13y': node 13 is out of range; the structure has 12 nodes
+# expect: '13y': node 13 is out of range: nodes count from 1 to 12
 # The 2-D Class 1 tensegrity structure of the thesis, Appendix A (Fig. 5.1, A.1):
 # three crosses of two bars each, joined by horizontal tendons. Steel throughout.
 name: thesis2d

@@ -1,4 +1,4 @@
-# expect: plan.steps: Input should be less than or equal to 100000
+# expect: plan.steps: must be in [1, 100000]
 name: thesis2d
 description: 'Appendix A of the thesis: 6 bars, 22 tendons, 12 nodes. Node 2 fixed
   in x and y, node 1 in x (Section 5.1.1). Nodes 11 and 12 are held in x by the planner''s

@@ -1,4 +1,4 @@
-# expect: integrity.safety_factors.tendon_yield: Input should be less than or equal to 1 (got 1.7)
+# expect: integrity.safety_factors.tendon_yield: must be in (0, 1] (got 1.7)
 # The 2-D Class 1 tensegrity structure of the thesis, Appendix A (Fig. 5.1, A.1):
 # three crosses of two bars each, joined by horizontal tendons. Steel throughout.
 name: thesis2d

@@ -1,4 +1,4 @@
-# expect: materials.steel.youngs_modulus: Input should be greater than 0 (got -207000000000.0)
+# expect: materials.steel.youngs_modulus: must be in [1000, 1e+13] (got -207000000000.0)
 # The 2-D Class 1 tensegrity structure of the thesis, Appendix A (Fig. 5.1, A.1):
 # three crosses of two bars each, joined by horizontal tendons. Steel throughout.
 name: thesis2d

@@ -1,4 +1,4 @@
-# expect: tendon 2 (nodes 1-13): node 13 is out of range; the structure has 12 nodes
+# expect: tendon 2 (nodes 1-13): node 13 is out of range: nodes count from 1 to 12
 # The 2-D Class 1 tensegrity structure of the thesis, Appendix A (Fig. 5.1, A.1):
 # three crosses of two bars each, joined by horizontal tendons. Steel throughout.
 name: thesis2d

@@ -1,4 +1,4 @@
-# expect: tendon_sections.wire.radius: Input should be greater than 0 (got 0.0)
+# expect: tendon_sections.wire.radius: must be in [1e-06, 10] (got 0.0)
 # The 2-D Class 1 tensegrity structure of the thesis, Appendix A (Fig. 5.1, A.1):
 # three crosses of two bars each, joined by horizontal tendons. Steel throughout.
 name: thesis2d

@@ -4,7 +4,8 @@ A signal handler raises in whatever Python code runs when the signal arrives, an
 weak-reference callback or a ``__del__`` the interpreter prints the exception and drops it. So the
 handler records the signal; inside such a finaliser it does not raise but has the signal delivered
 again a moment later, and :func:`check` raises a recorded signal at the places that must not go on
-past an interrupt: each restart of the compiled integrator, the artifact writer before it renames its
+past an interrupt: the end of a compiled integration (which the main thread stops at the signal,
+:mod:`tenscli.dynamics.compiled`), the artifact writer before it renames its
 temporary file over the target, and the command's end.
 """
 

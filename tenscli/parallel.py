@@ -14,6 +14,7 @@ Ctrl-C (a terminal sends it to all of them) and leave the interrupt to the paren
 
 from __future__ import annotations
 
+import os
 import threading
 from typing import Any, Callable, Sequence
 
@@ -35,7 +36,8 @@ def map_points(function: Callable[[Any], Any], tasks: Sequence[Any], *, workers:
             if progress:
                 progress(len(results), len(tasks))
         return results
-    pool = multiprocessing.get_context().Pool(workers, initializer=_worker_start, initargs=(initializer, initargs))
+    pool = multiprocessing.get_context().Pool(workers, initializer=_worker_start,
+                                              initargs=(os.getpid(), initializer, initargs))
     try:
         for result in pool.imap(function, tasks, chunksize=-(-len(tasks) // workers)):
             results.append(result)
@@ -50,13 +52,29 @@ def map_points(function: Callable[[Any], Any], tasks: Sequence[Any], *, workers:
     return results
 
 
-def _worker_start(initializer: Callable[..., None], initargs: tuple) -> None:
-    """In a worker: default signal handling (the parent reports interrupts), then the per-run state."""
+def _worker_start(parent: int, initializer: Callable[..., None], initargs: tuple) -> None:
+    """In a worker: default signal handling (the parent reports interrupts), a SIGTERM when the parent
+    process ``parent`` dies (a SIGKILLed command takes its workers with it), then the per-run state."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent(parent)
     initializer(*initargs)
+
+
+def _die_with_parent(parent: int) -> None:
+    """Ask Linux for a SIGTERM at the parent's death (``prctl(PR_SET_PDEATHSIG)``); elsewhere nothing."""
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent died before the request: nobody is left to send it
+        os._exit(1)
 
 
 #: The run whose state this process (a Dask worker) holds, and the lock around building it.

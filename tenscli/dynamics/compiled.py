@@ -1,10 +1,17 @@
 """The compiled integration of :func:`tenscli.dynamics.simulate`: the tables of a run handed to
 :func:`tenscli.dynamics.dop853.integrate`, its status codes turned into errors, its samples into a
-:class:`~tenscli.dynamics.result.Simulation`."""
+:class:`~tenscli.dynamics.result.Simulation`.
+
+The integrator runs in a worker thread (it releases the GIL) while the main thread, where signals
+arrive, reports its progress and stops it at Ctrl-C or SIGTERM (issue 16: within a second, also in a
+long segment without restarts).
+"""
 
 from __future__ import annotations
 
+import threading
 from dataclasses import replace
+from typing import Callable
 
 import numpy as np
 
@@ -14,6 +21,9 @@ from tenscli.dynamics.kernels.closed_loop import commanded_rest_lengths_batch
 from tenscli.dynamics.result import Simulation, Transition, sampled
 from tenscli import interrupts
 from tenscli.errors import SimulationError
+
+#: How often the main thread looks at a running integration: its progress, and a signal to stop it [s].
+POLL_INTERVAL = 0.2
 
 
 def simulate_compiled(run: Integration) -> Simulation:
@@ -48,22 +58,34 @@ def simulate_compiled(run: Integration) -> Simulation:
     branches = np.empty((n_samples, n_t), dtype=np.bool_)
     size = run.max_transitions + n_t + 1
     tr_time, tr_tendon, tr_taut = np.empty(size), np.empty(size, dtype=np.int64), np.empty(size, dtype=np.bool_)
-    counts = np.zeros(5, dtype=np.int64)
-    z, t, code = x_full - x_ref, float(t_samples[0]), dop853.OK
-    for stop in run.stops:  # one call per stop: the same run as one call over all stops, with progress between
-        code, t_code = dop853.integrate(
-            prob, dop853.TABLEAU, z, t, np.array([stop], dtype=float), t_samples,
-            float(run.rtol), atol_full, float(run.max_step), int(run.subdivisions), int(run.max_transitions), run.step_beta,
-            EVENT_MARGIN_STRAIN * model.tendon_axial_stiffness, states, branches, tr_time, tr_tendon, tr_taut, counts,
-        )
-        interrupts.check()
-        if code != dop853.OK:
-            break
-        t = stop
-        mapped = None if controller is None else controller.switch_map(stop)
-        if mapped is not None:  # the next segment's controller reads its state in another basis
-            z[2 * n_q :] = mapped @ z[2 * n_q :]
-        run.progress(stop)
+    counts = np.zeros(6, dtype=np.int64)
+    z, t0 = x_full - x_ref, float(t_samples[0])
+    margin_force = EVENT_MARGIN_STRAIN * model.tendon_axial_stiffness
+    reached = [t0]  # the last stop reached
+
+    def arguments(t: float, stop: float) -> tuple:
+        return (prob, dop853.TABLEAU, z, t, np.array([stop], dtype=float), t_samples, float(run.rtol), atol_full,
+                float(run.max_step), int(run.subdivisions), int(run.max_transitions), run.step_beta, margin_force,
+                states, branches, tr_time, tr_tendon, tr_taut, counts)
+
+    def integrate_stops() -> tuple[int, float]:
+        """One call per stop: the same run as one call over all stops, with the controller's basis changes between."""
+        t = t0
+        for stop in run.stops:
+            code, t_code = dop853.integrate(*arguments(t, stop))
+            if code != dop853.OK:
+                return code, t_code
+            t = reached[0] = stop
+            mapped = None if controller is None else controller.switch_map(stop)
+            if mapped is not None:  # the next segment's controller reads its state in another basis
+                z[2 * n_q :] = mapped @ z[2 * n_q :]
+        return dop853.OK, t
+
+    # compiled (or loaded from numba's cache) here, in the main thread, where a signal can stop the compiler
+    dop853.integrate.compile(tuple(dop853.integrate.typeof_pyval(a) for a in arguments(t0, run.stops[0])))
+    position = lambda: max(reached[0], float(t_samples[max(counts[0], 1) - 1]))  # noqa: E731 - time reached [s]
+    code, t_code = _watched(integrate_stops, counts, position, run.progress)
+    interrupts.check()
     filled, nfev, segments, n_tr = (int(c) for c in counts[:4])
     if code == dop853.STEP_TOO_SMALL:
         raise SimulationError(f"integration failed at t = {t_code:.6g} s: required step size is less than spacing between numbers.")
@@ -79,3 +101,50 @@ def simulate_compiled(run: Integration) -> Simulation:
     sim = sampled(model, time, X[:, : 2 * n_q].copy(), X[:, 2 * n_q :].copy(), L0, L0_dot, branches[:filled],
                    transitions, nfev, segments, COMPILED, run.rtol, atol_full)
     return replace(sim, step_beta=run.step_beta)
+
+
+def _watched(work: Callable[[], tuple[int, float]], counts: np.ndarray, position: Callable[[], float],
+             progress: Callable[[float], None]) -> tuple[int, float]:
+    """``work()``, the calls of :func:`tenscli.dynamics.dop853.integrate` of a run (``counts`` theirs), in a
+    worker thread (the integrator releases the GIL), watched from this one, where signals arrive (issue 16).
+
+    Every :data:`POLL_INTERVAL`, and once at the end, ``progress(position())`` if the time reached
+    advanced. Any exception here (KeyboardInterrupt, :class:`tenscli.errors.Interrupted`: raised by
+    the signal handler of :mod:`tenscli.interrupts`) sets the integrator's stop request ``counts[5]``;
+    it returns after its current step, and the exception goes on. An exception of ``work`` is raised here.
+    One worker for the whole run rather than one per stop: the hand-over between two threads at each
+    of a run's restarts (thousands with noise or friction knots) costs more than many of the segments.
+    """
+    from tenscli.dynamics import dop853
+
+    outcome: list = []
+
+    def target() -> None:
+        try:
+            outcome.append(work())
+        except BaseException as exc:  # noqa: BLE001 - raised again in the main thread
+            outcome.append(exc)
+
+    thread = threading.Thread(target=target, name="tenscli-dop853", daemon=True)
+    shown = position()
+    try:
+        thread.start()
+        running = True
+        while running:
+            thread.join(POLL_INTERVAL)
+            running = thread.is_alive()
+            now = position()
+            if now > shown:
+                shown = now
+                progress(now)
+    except BaseException:
+        counts[5] = 1
+        thread.join()
+        raise
+    if isinstance(outcome[0], BaseException):
+        raise outcome[0]
+    code, t = outcome[0]
+    if code == dop853.INTERRUPTED:  # only a stop request of the handler above makes it, which raised
+        interrupts.check()
+        raise RuntimeError(f"the compiled integrator stopped at t = {t:.6g} s without a stop request")
+    return code, t

@@ -34,8 +34,8 @@ MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 ERROR_EXPONENT = -1.0 / (7 + 1)  # error estimator of order 7
 
-#: Return codes of :func:`integrate`.
-OK, STEP_TOO_SMALL, TOO_MANY_TRANSITIONS, SINGULAR_CONSTRAINTS, ROOT_NOT_FOUND = range(5)
+#: Return codes of :func:`integrate` (INTERRUPTED: stopped at the caller's request, ``counts[5]``).
+OK, STEP_TOO_SMALL, TOO_MANY_TRANSITIONS, SINGULAR_CONSTRAINTS, ROOT_NOT_FOUND, INTERRUPTED = range(6)
 
 
 def _scipy_coefficients():
@@ -282,7 +282,7 @@ def _first_transition(prob, seg, t_max, F, z_old, t_old, t_new, subdivisions, si
     return OK, t_hit, 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, subdivisions, max_transitions, beta,
               margin_force, states, branches, tr_time, tr_tendon, tr_taut, counts):
     """Integrate ``z' = closed_loop_rhs`` from ``z0`` at ``t_start`` over the intervals ending at ``stops``.
@@ -313,17 +313,22 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
         Outputs: sampled states x (not z) and the branch each sample was integrated on.
     tr_time, tr_tendon, tr_taut : (max_transitions + n_t + 1,)
         Outputs: the transitions in time order.
-    counts : (5,) int64
+    counts : (6,) int64
         In and out: samples filled, right-hand-side evaluations, segments, transitions,
-        and the tendon of a failed root search. All zero for a new run; a call that
-        continues a run at its last stop (``t_start``, ``z0`` from the previous call)
-        passes the previous call's counts and computes exactly what one call over all
+        the tendon of a failed root search, and a stop request. All zero for a new run; a
+        call that continues a run at its last stop (``t_start``, ``z0`` from the previous
+        call) passes the previous call's counts and computes exactly what one call over all
         the stops would (each stop is a restart anyway): :func:`tenscli.dynamics.simulate`
-        calls this per stop to report progress.
+        calls this per stop. The first four are also written as they change (after each
+        accepted step), so that another thread can read the progress while this one runs
+        (it releases the GIL); a nonzero ``counts[5]``, set by another thread, ends the run
+        after the current step with :data:`INTERRUPTED` (and ``z0`` not updated: the run
+        cannot be continued).
 
     Returns
     -------
-    (code, t) : the return code (:data:`OK`, ...) and the time it refers to [s].
+    (code, t) : the return code (:data:`OK`, ...) and the time it refers to [s] (for :data:`INTERRUPTED`
+        the time reached).
 
     Notes
     -----
@@ -494,6 +499,10 @@ def integrate(prob, tab, z0, t_start, stops, t_samples, rtol, atol, max_step, su
                     for k in range(n):
                         z[k] = z_new[k]
                         f[k] = K[N_STAGES, k]
+                # the progress, for the caller's thread; its stop request (counts[5])
+                counts[0], counts[1], counts[2], counts[3] = filled, nfev, segments, n_tr
+                if counts[5] != 0:
+                    return INTERRUPTED, t
             if hit:
                 for a in range(n_ties):
                     i = ties[a]

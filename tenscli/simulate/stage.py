@@ -210,7 +210,8 @@ def feedforward_datasets(run: FeedforwardRun) -> dict:
         "reference_positions": Dataset(run.reference_positions, "m", "p_ref(t), linearly interpolated"),
         "error": Dataset(run.error, "m", "p - p_ref in the controlled directions p_cont (Eq. 5.2)"),
         "controlled": Dataset(run.controlled, "1", "flat indices node*dim + direction (0-based) of p_cont"),
-        "rest_lengths": Dataset(sim.rest_lengths, "m", "feedforward rest lengths L_t0(t)"),
+        "rest_lengths": Dataset(sim.rest_lengths, "m",
+                                "rest lengths L_t0(t) commanded: the plan's, plus the feedback effort u_fb with a controller"),
         "tendon_forces": Dataset(sim.tendon_forces, "N", "tendon forces, Eq. (2.15)"),
         "tendon_lengths": Dataset(sim.elongations + sim.rest_lengths, "m", "tendon lengths L_t, Eq. (2.4)"),
         "elongations": Dataset(sim.elongations, "m", "L_t - L_t0"),
@@ -236,7 +237,7 @@ def _interval_datasets(name: str, intervals, t_end: float, what: str) -> dict:
                                   f"tendon (1-based) of each interval in which it is {what}"),
         f"{name}/start": Dataset(np.array([v.start for v in intervals], float), "s", "start of the interval"),
         f"{name}/end": Dataset(np.array([t_end if v.end is None else v.end for v in intervals], float), "s",
-                               "end of the interval (the last sample time where it is still open)"),
+                               "end of the interval (its event time; the last sample time if still open)"),
         f"{name}/open": Dataset(np.array([v.end is None for v in intervals], np.int8), "1",
                                 "1 where the interval is still open at the end of the simulation"),
     }

@@ -1,11 +1,15 @@
 """Interrupts (issue 16): Ctrl-C and SIGTERM stop a stage within a second with exit 130 / 143 and one line,
 workers included, leaving no output and no temporary file; a killed run's temporary file is removed by the
-next run that writes the same artifact. (A simulation answers at its next integrator restart: the compiled
-loop does not return to Python in between; README, "Exit codes".)"""
+next run that writes the same artifact. (A simulation answers within a step of its compiled integrator, also in
+a long segment without restarts: the integrator runs in a worker thread, which the main thread, where the
+signal arrives, stops; README, "Exit codes".) Progress on a terminal advances inside such a segment too."""
 
 from __future__ import annotations
 
 import os
+import pty
+import re
+import select
 import signal
 import subprocess
 import sys
@@ -30,15 +34,63 @@ def _interrupt(args, sig, after, cwd):
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_simulate_stops_at_once(thesis_plan, tmp_path, sig, code):
     out = tmp_path / "sim.h5"
-    # the compiled integrator returns to Python at every restart (operating points, knots): over 30 s the 53
-    # points are 0.57 s of simulated time apart, so a signal is answered within one such segment; sent 4.5 s
-    # in, it reaches the integration (start-up and loading the kernels take about 2 s, more on a loaded machine)
+    # over 30 s the 53 operating points (restarts) are 0.57 s of simulated time apart; sent 4.5 s in, the signal
+    # reaches the integration (start-up and loading the kernels take about 2 s, more on a loaded machine)
     rc, err, took = _interrupt(("simulate", thesis_plan, "-o", out, "--t-traj", "30", "--t-end", "30", "-q"), sig, 4.5,
                                tmp_path)
     assert rc == code and took < 1.5, (rc, took, err)
     assert err.strip().splitlines() == [f"tenscli: error: simulate: interrupted by {sig.name}; "
                                         "an artifact is written whole or not at all"]
     assert not out.exists() and not list(tmp_path.glob(".*tmp-*"))
+
+
+#: A long segment without restarts: the thesis plan's 53 points in 2 s, then a hold to 150 s (about 10 s of
+#: integration after 2 to 3 s of start-up here, at 100 samples per second).
+LONG_HOLD = ("--t-traj", "2", "--t-end", "150", "--sample-rate", "100")
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_simulate_stops_at_once_inside_a_long_segment(thesis_plan, tmp_path, sig, code):
+    # sent 6 s in, the signal finds the integrator inside the hold after T_traj (before issue 16's worker thread,
+    # it was answered only at the segment's end, seconds later)
+    out = tmp_path / "sim.h5"
+    rc, err, took = _interrupt(("simulate", thesis_plan, "-o", out, *LONG_HOLD, "-q"), sig, 6.0, tmp_path)
+    assert rc == code and took < 1.0, (rc, took, err)
+    assert err.strip().splitlines() == [f"tenscli: error: simulate: interrupted by {sig.name}; "
+                                        "an artifact is written whole or not at all"]
+    assert not out.exists() and not list(tmp_path.glob(".*tmp-*"))
+
+
+def test_simulate_progress_advances_inside_a_long_segment(thesis_plan, tmp_path):
+    # progress is shown on a terminal only: stderr is a pseudo-terminal here. Inside the hold after T_traj = 2 s
+    # (no restart until t_end) the simulated time shown advances step by step rather than jumping to the end;
+    # once it has shown three times inside the hold, Ctrl-C stops the run.
+    out = tmp_path / "sim.h5"
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "tenscli", "simulate", str(thesis_plan), "-o", str(out), *LONG_HOLD],
+                            cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=slave)
+    os.close(slave)
+    shown, text, deadline = [], b"", time.monotonic() + 120
+    try:
+        while len([ms for ms in shown if 2000 < ms < 150_000]) < 3 and time.monotonic() < deadline:
+            if select.select([master], [], [], 0.5)[0]:
+                try:
+                    chunk = os.read(master, 4096)
+                except OSError:  # EIO: the process closed the terminal
+                    chunk = b""
+                if not chunk:
+                    break
+                text += chunk
+                shown = [int(k) for k in re.findall(rb"simulated time \[ms\] (\d+)/150000", text)]
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        os.close(master)
+    inside = [ms for ms in shown if 2000 < ms < 150_000]
+    assert len(inside) >= 3 and shown == sorted(shown), text.decode(errors="replace")
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])

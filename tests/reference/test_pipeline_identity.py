@@ -8,7 +8,11 @@ from process start (before, scipy's OpenBLAS, loaded inside the plan's thread
 limit, ran on two threads: the plan and what follows it changed by rounding), and when the linear artifact gained its
 mode and eigenvalue counts (issue 15: new datasets, new descriptions of the modes' datasets, no number changed),
 and when slack came to mean L_t <= L_t0 (issue 16: the simulations' ``slack`` description, new ``clamped`` and
-interval datasets; no other dataset changed).
+interval datasets; no other dataset changed), and when the closed-loop kernel's dot products stopped
+letting the compiler reassociate them (issue 16: the feedback simulation was other bits on an AVX-512
+machine than on AVX2 ones; now the same on every machine, checked with ``NUMBA_CPU_NAME=generic``,
+``haswell`` and the host; ``sim_feedback`` changed by rounding, its positions by 8e-11 m), and when the simulations' ``rest_lengths``
+and interval ``end`` descriptions were corrected (the commanded rest lengths; the event time).
 A digest covers a dataset's dtype, shape,
 bytes, unit and description; the root attributes are left out but for the
 validated structure (paths and upstream file hashes differ between runs in

@@ -49,41 +49,39 @@ def commanded_rest_lengths_into(prob, seg, t, z, ws, state_rates):
         _controller_into(prob.model, prob.controller, seg, t, ws, state_rates)
 
 
-@numba.njit(cache=True, _nrt=False, fastmath={"reassoc", "contract"})
+@numba.njit(**HOT)
 def _dot(a, b):
-    """``sum a_j b_j`` of two equal-length vectors, vectorised (reassociated: the same from run to run,
-    not bit-equal to a left-to-right sum)."""
-    acc = 0.0
-    for j in range(a.size):
-        acc += a[j] * b[j]
-    return acc
+    """``sum a_j b_j`` of two equal-length vectors in eight interleaved partial sums, added pairwise.
+
+    The order of the additions is written out, so every machine computes the same bits (a
+    reassociating compiler would sum in the order its vector width gives: other bits on AVX-512
+    than on AVX2); the eight independent sums still vectorise lane by lane.
+    """
+    n = a.size
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
+    j = 0
+    while j + 8 <= n:
+        s0 += a[j] * b[j]
+        s1 += a[j + 1] * b[j + 1]
+        s2 += a[j + 2] * b[j + 2]
+        s3 += a[j + 3] * b[j + 3]
+        s4 += a[j + 4] * b[j + 4]
+        s5 += a[j + 5] * b[j + 5]
+        s6 += a[j + 6] * b[j + 6]
+        s7 += a[j + 7] * b[j + 7]
+        j += 8
+    tail = 0.0
+    while j < n:
+        tail += a[j] * b[j]
+        j += 1
+    return (((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))) + tail
 
 
-@numba.njit(cache=True, _nrt=False, fastmath={"reassoc", "contract"})
+@numba.njit(**HOT)
 def _rows_dot_into(M, x, out):
-    """``out = M x`` for ``M (n_rows, n)``, four rows per pass over x (each x_j loaded once for four
-    products; reassociated like :func:`_dot`)."""
-    n_rows, n = M.shape
-    a = 0
-    while a + 4 <= n_rows:
-        acc0 = 0.0
-        acc1 = 0.0
-        acc2 = 0.0
-        acc3 = 0.0
-        for j in range(n):
-            xj = x[j]
-            acc0 += M[a, j] * xj
-            acc1 += M[a + 1, j] * xj
-            acc2 += M[a + 2, j] * xj
-            acc3 += M[a + 3, j] * xj
-        out[a] = acc0
-        out[a + 1] = acc1
-        out[a + 2] = acc2
-        out[a + 3] = acc3
-        a += 4
-    while a < n_rows:
+    """``out = M x`` for ``M (n_rows, n)``, row by row with :func:`_dot` (the same bits on every machine)."""
+    for a in range(M.shape[0]):
         out[a] = _dot(M[a], x)
-        a += 1
 
 
 @numba.njit(**HOT)

@@ -394,7 +394,8 @@ def simulate(plan, *, controller=None, t_traj: float = 1.0, t_end: float = 1.5, 
              pulses: Sequence = (), noise: tuple[float, float] | None = None, friction: tuple[float, float] | None = None,
              seed: int = 0, progress: Callable[[float], None] | None = None,
              options: SimulateOptions | None = None, rtol: float | None = None,
-             atol: float | None = None, scheduling: str = "switch") -> SimulationResult:
+             atol: float | None = None, scheduling: str = "switch",
+             max_wall_time: float | None = None) -> SimulationResult:
     """A nonlinear run of a plan: feedforward (Section 5.2.2), with ``controller`` feedback (5.3.3).
 
     ``plan``: a plan result or artifact path; ``controller``: a synth result or path.
@@ -410,7 +411,7 @@ def simulate(plan, *, controller=None, t_traj: float = 1.0, t_end: float = 1.5, 
     stage = simulate_plan(plan_art, controller=ctrl_art, t_traj=t_traj, t_end=t_end, feedforward=feedforward,
                           timing=timing, sample_rate=sample_rate, perturbation=perturbation, pulses=pulses, noise=noise,
                           friction=friction, seed=seed, progress=progress, rtol=rtol, atol=atol,
-                          scheduling=scheduling)
+                          scheduling=scheduling, max_wall_time=max_wall_time)
     o = options or SimulateOptions()
     attrs = {"feedforward": feedforward, "t_traj_s": t_traj, "t_end_s": t_end, "sample_rate_hz": sample_rate,
              "timing": timing, "feedback": int(controller is not None), "perturb": json.dumps(o.perturb),

@@ -166,6 +166,8 @@ def simulate(
     rtol: float = typer.Option(1e-10, "--rtol", help="Relative tolerance of the integrator (1e-14 .. 1e-2)."),
     atol: Optional[float] = typer.Option(None, "--atol", help="Absolute tolerance on positions [m], on velocities times the "
                                          "highest natural frequency (default: 1e-12 x the longest bar)."),
+    max_wall_time: Optional[float] = typer.Option(None, "--max-wall-time", min=1e-3, help="Stop with exit 5, naming the "
+                                                  "simulated time reached, after this many seconds of integration."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress or warnings on stderr."),
 ) -> None:
@@ -205,6 +207,7 @@ def simulate(
         noise=None if noise is None else parse_signal_option(noise, "--noise", 1000.0),
         friction=None if friction is None else parse_signal_option(friction, "--friction", 10.0),
         options=api.SimulateOptions(perturb, disturbance, noise, friction), scheduling=scheduling,
+        max_wall_time=max_wall_time,
     )
     typer.echo(json.dumps(result.summary, indent=2) if as_json else format_simulation(result.summary))
     if output is not None:

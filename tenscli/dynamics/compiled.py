@@ -10,12 +10,14 @@ long segment without restarts).
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import replace
 from typing import Callable
 
 import numpy as np
 
-from tenscli.dynamics.integration import COMPILED, EVENT_MARGIN_STRAIN, SCIPY_PREFIX, Integration, too_many_transitions
+from tenscli.dynamics.integration import (COMPILED, EVENT_MARGIN_STRAIN, SCIPY_PREFIX, Integration, out_of_wall_time,
+                                          too_many_transitions)
 from tenscli.dynamics.kernels import tables
 from tenscli.dynamics.kernels.closed_loop import commanded_rest_lengths_batch
 from tenscli.dynamics.result import Simulation, Transition, sampled
@@ -84,7 +86,7 @@ def simulate_compiled(run: Integration) -> Simulation:
     # compiled (or loaded from numba's cache) here, in the main thread, where a signal can stop the compiler
     dop853.integrate.compile(tuple(dop853.integrate.typeof_pyval(a) for a in arguments(t0, run.stops[0])))
     position = lambda: max(reached[0], float(t_samples[max(counts[0], 1) - 1]))  # noqa: E731 - time reached [s]
-    code, t_code = _watched(integrate_stops, counts, position, run.progress)
+    code, t_code = _watched(integrate_stops, counts, position, run.progress, run.max_wall_time, run.stops[-1])
     interrupts.check()
     filled, nfev, segments, n_tr = (int(c) for c in counts[:4])
     if code == dop853.STEP_TOO_SMALL:
@@ -104,14 +106,17 @@ def simulate_compiled(run: Integration) -> Simulation:
 
 
 def _watched(work: Callable[[], tuple[int, float]], counts: np.ndarray, position: Callable[[], float],
-             progress: Callable[[float], None]) -> tuple[int, float]:
+             progress: Callable[[float], None], max_wall_time: float | None = None,
+             t_end: float = 0.0) -> tuple[int, float]:
     """``work()``, the calls of :func:`tenscli.dynamics.dop853.integrate` of a run (``counts`` theirs), in a
     worker thread (the integrator releases the GIL), watched from this one, where signals arrive (issue 16).
 
     Every :data:`POLL_INTERVAL`, and once at the end, ``progress(position())`` if the time reached
     advanced. Any exception here (KeyboardInterrupt, :class:`tenscli.errors.Interrupted`: raised by
     the signal handler of :mod:`tenscli.interrupts`) sets the integrator's stop request ``counts[5]``;
-    it returns after its current step, and the exception goes on. An exception of ``work`` is raised here.
+    it returns after its current step, and the exception goes on; so does a run longer than
+    ``max_wall_time`` [s], a :class:`SimulationError` naming the time reached (of ``t_end``). An exception of ``work`` is
+    raised here.
     One worker for the whole run rather than one per stop: the hand-over between two threads at each
     of a run's restarts (thousands with noise or friction knots) costs more than many of the segments.
     """
@@ -127,16 +132,19 @@ def _watched(work: Callable[[], tuple[int, float]], counts: np.ndarray, position
 
     thread = threading.Thread(target=target, name="tenscli-dop853", daemon=True)
     shown = position()
+    deadline = None if max_wall_time is None else time.monotonic() + max_wall_time
     try:
         thread.start()
         running = True
         while running:
-            thread.join(POLL_INTERVAL)
+            thread.join(POLL_INTERVAL if deadline is None else min(POLL_INTERVAL, max(0.0, deadline - time.monotonic())))
             running = thread.is_alive()
             now = position()
             if now > shown:
                 shown = now
                 progress(now)
+            if running and deadline is not None and time.monotonic() >= deadline:
+                raise SimulationError(out_of_wall_time(max_wall_time, now, t_end))
     except BaseException:
         counts[5] = 1
         thread.join()

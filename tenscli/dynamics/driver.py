@@ -64,6 +64,7 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     step_beta: float | None = None,
     position_atol: float | None = None,
+    max_wall_time: float | None = None,
 ) -> Simulation:
     """Integrate the model from ``x0`` at ``t_start`` to ``t_end`` [s].
 
@@ -114,6 +115,9 @@ def simulate(
     max_transitions
         Raise :class:`SimulationError` after this many slack/taut transitions
         (a tendon chattering at zero force).
+    max_wall_time
+        Raise :class:`SimulationError` naming the simulated time reached when the
+        integration has run this many seconds of wall time (None: no limit).
     loads
         External nodal loads w(t) of Eq. (2.14): :class:`NodalLoads` (piecewise
         linear in time) or a constant array (n_nodes, dim) [N]; default the
@@ -206,7 +210,7 @@ def simulate(
             raise ValueError(f"a controller needs the compiled integrator (method={COMPILED!r})")
     run = Integration(model, schedule, x0, t_samples, stops, rtol, atol, max_step, subdivisions, max_transitions,
                       float(step_beta), loads, controller, scale, no_table() if disturbance is None else disturbance,
-                      progress or _no_progress)
+                      progress or _no_progress, max_wall_time)
     return simulate_compiled(run) if solver_class is None else simulate_scipy(run, solver_class)
 
 

@@ -30,7 +30,7 @@ class Integration:
     ``scale`` [m] the default position tolerance (a controller's states default to the
     smallest position tolerance, or to it); ``disturbance`` a rest-length table d(t)
     (:func:`~tenscli.dynamics.kernels.tables.no_table` for none). The other fields are
-    :func:`~tenscli.dynamics.simulate`'s arguments of the same names.
+    :func:`~tenscli.dynamics.simulate`'s arguments of the same names (``max_wall_time`` [s]: None, no limit).
     """
 
     model: DynamicModel
@@ -49,6 +49,13 @@ class Integration:
     scale: float
     disturbance: PiecewiseLinear
     progress: Callable[[float], None]
+    max_wall_time: float | None = None
+
+
+def out_of_wall_time(limit: float, t: float, t_end: float) -> str:
+    """The message of a run stopped by its wall-time bound ``limit`` [s] at simulated time ``t`` of ``t_end``."""
+    return (f"the wall-time limit of {limit:g} s (--max-wall-time) was reached at t = {t:.6g} s of {t_end:g} s; "
+            "nothing was written")
 
 
 def too_many_transitions(max_transitions: int, t: float, tendon: int) -> str:

@@ -8,11 +8,13 @@ physics kernels only), it is what the compiled integrator is checked against.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from time import monotonic
 from typing import Callable
 
 import numpy as np
 
-from tenscli.dynamics.integration import EVENT_MARGIN_STRAIN, SCIPY_PREFIX, Integration, too_many_transitions
+from tenscli.dynamics.integration import (EVENT_MARGIN_STRAIN, SCIPY_PREFIX, Integration, out_of_wall_time,
+                                          too_many_transitions)
 from tenscli.dynamics.inputs import RestLengthSchedule, schedule_at
 from tenscli.dynamics.model import DynamicModel
 from tenscli.dynamics.result import Simulation, Transition, sampled
@@ -104,6 +106,7 @@ def simulate_scipy(run: Integration, solver_class: type) -> Simulation:
     filled = 1  # samples [0, filled) are done
     transitions: list[Transition] = []
     t, z, nfev, segments = t_start, x0 - x_ref, 0, 0
+    deadline = None if run.max_wall_time is None else monotonic() + run.max_wall_time
     for stop in run.stops:
         t_max = float(np.nextafter(stop, -np.inf))
         left = LeftOf(schedule, t_max)
@@ -124,6 +127,8 @@ def simulate_scipy(run: Integration, solver_class: type) -> Simulation:
             hit = None
             while solver.status == "running" and hit is None:
                 message = solver.step()
+                if deadline is not None and monotonic() >= deadline:
+                    raise SimulationError(out_of_wall_time(run.max_wall_time, solver.t, run.stops[-1]))
                 if solver.status == "failed":
                     raise SimulationError(f"integration failed at t = {solver.t:.6g} s: {message}")
                 dense = solver.dense_output()

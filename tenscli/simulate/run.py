@@ -79,6 +79,7 @@ def run_feedforward(
     step_beta: float | None = None,
     position_atol: float | None = None,
     scheduling: str = SWITCH,
+    max_wall_time: float | None = None,
 ) -> FeedforwardRun:
     """Simulate the feedforward shape change of Section 5.2.2 from rest at the first operating point.
 
@@ -95,7 +96,8 @@ def run_feedforward(
     controller measures (needs a controller) and ``friction`` d(t) on the rest lengths are tables as
     :func:`measurement_noise` and :func:`actuator_friction` make them. ``progress``
     receives the simulated time reached, ``step_beta`` sets the step-size control and
-    ``position_atol`` the absolute tolerance on positions (all see :func:`tenscli.dynamics.simulate`).
+    ``position_atol`` the absolute tolerance on positions and ``max_wall_time`` bounds the integration's
+    wall time (all see :func:`tenscli.dynamics.simulate`).
     ``scheduling`` passes between a :class:`ControllerSchedule`'s controllers (``switch`` or
     ``interpolate``, :meth:`ControllerSchedule.linear_controller`).
     """
@@ -122,7 +124,8 @@ def run_feedforward(
         kwargs["atol"] = atol
     sim = simulate(model, t_end=t_end, rest_lengths=schedule, x0=x0, sample_rate=sample_rate,
                    breaks=list(times[1:]), method=method, loads=loads, controller=controller, disturbance=friction,
-                   progress=progress, step_beta=step_beta, position_atol=position_atol, **kwargs)
+                   progress=progress, step_beta=step_beta, position_atol=position_atol, max_wall_time=max_wall_time,
+                   **kwargs)
     refs = schedule.references(sim.time)[0]
     controlled = structure.controlled
     error = (sim.positions - refs).reshape(len(sim.time), -1)[:, controlled]

@@ -79,6 +79,7 @@ def simulate_plan(
     rtol: float | None = None,
     atol: float | None = None,
     scheduling: str = SWITCH,
+    max_wall_time: float | None = None,
 ) -> SimulateStage:
     """The ``simulate`` stage on a complete plan artifact, with a synth artifact's controllers in the loop.
 
@@ -89,7 +90,8 @@ def simulate_plan(
     :func:`~tenscli.simulate.signals.actuator_friction`, seeded by ``seed``; ``rtol`` and
     ``atol`` [m, on positions] are the integrator's tolerances (None: the defaults of
     :func:`tenscli.dynamics.simulate`); ``scheduling`` how the loop passes between the controllers
-    (``switch`` or ``interpolate``); the rest go to :func:`~tenscli.simulate.run.run_feedforward`. Raises
+    (``switch`` or ``interpolate``); ``max_wall_time`` [s] bounds the integration (exit 5 naming the time
+    reached); the rest go to :func:`~tenscli.simulate.run.run_feedforward`. Raises
     :class:`ArtifactError` for a partial plan or options that do not fit.
     """
     from tenscli.artifacts import Provenance
@@ -124,7 +126,7 @@ def simulate_plan(
         perturbation=perturbation, loads=disturbance_loads(structure, pulses, t_end) if pulses else None,
         noise=None if noise is None else measurement_noise(schedule.n_measured, *noise, t_end, seed),
         friction=None if friction is None else actuator_friction(structure.n_tendons, *friction, t_end, seed),
-        progress=progress, rtol=rtol, position_atol=atol, scheduling=scheduling,
+        progress=progress, rtol=rtol, position_atol=atol, scheduling=scheduling, max_wall_time=max_wall_time,
     )
     provenance = Provenance.downstream_of(plan, upstream)
     return SimulateStage(run, provenance)

@@ -108,3 +108,14 @@ def test_bad_tolerances_are_refused(plan_artifact, tmp_path, option, value):
     done = run_cli("simulate", plan_artifact, "-o", out, option, value, "-q")
     assert done.returncode == 2 and not out.exists()
     assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"tenscli: error: {option}: ")
+
+
+def test_a_wall_time_bound_stops_the_run_naming_the_time_reached(plan_artifact, tmp_path):
+    # issue 16: every loop has a bound; --max-wall-time bounds the integration (exit 5, nothing written)
+    out = tmp_path / "sim.h5"
+    result = run_cli("simulate", plan_artifact, "-o", out, "--t-end", "60", "--sample-rate", "100",
+                     "--max-wall-time", "0.5")
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 5 and len(lines) == 1, result.stderr
+    assert "the wall-time limit of 0.5 s (--max-wall-time) was reached at t = " in lines[0] and "of 60 s" in lines[0]
+    assert not out.exists() and not list(tmp_path.glob(".*tmp-*"))

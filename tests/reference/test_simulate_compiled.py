@@ -18,6 +18,7 @@ from tenscli.dynamics import (
     DEFAULT_ATOL_FRACTION, DEFAULT_RTOL, DynamicModel, LinearController, NodalLoads, equilibrium_state, simulate,
 )
 from tenscli.dynamics.kernels.tables import piecewise_linear
+from tenscli.errors import SimulationError
 from tenscli.model.spec import StructureSpec
 from tenscli.model.structure import Structure
 from tenscli.simulate import run_feedforward
@@ -310,3 +311,17 @@ def test_methods_and_schedules_are_checked(cross2d):
     a = simulate(model, t_end=0.01, rest_lengths=callable_schedule, x0=eq.x0, method="scipy:DOP853")
     b = simulate(model, t_end=0.01, rest_lengths=L0, x0=eq.x0, method="scipy:DOP853")
     assert np.array_equal(a.states, b.states)
+
+
+# -- the wall-time bound (issue 16) -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", ["DOP853", "scipy:DOP853"])
+def test_a_run_past_its_wall_time_names_the_time_it_reached(cross2d, method):
+    # 1,000 s of cross2d ringing (steps of microseconds) takes far longer than 0.3 s of wall time
+    model = DynamicModel(cross2d)
+    eq = equilibrium_state(model)
+    with pytest.raises(SimulationError, match=r"wall-time limit of 0.3 s \(--max-wall-time\) was reached at "
+                                              r"t = [0-9.e-]+ s of 1000 s"):
+        simulate(model, t_end=1000.0, sample_rate=10.0, rest_lengths=eq.rest_lengths, x0=_lifted(model, cross2d, 1e-4), method=method,
+                 max_wall_time=0.3)

@@ -3,6 +3,7 @@
 #   make example STRUCTURE=structures/prism3d.yaml
 #   make example STRUCTURE=structures/tower3d.yaml PLAN=structures/plans/tower3d_bend.yaml
 #   make test                    # venv + test suite
+#   make fuzz-long               # venv + the fuzz suites' long profile (ten times the cases)
 #   make bench                   # venv + benchmarks (prints figures, asserts nothing)
 PYTHON ?= python3
 VENV ?= .venv
@@ -17,7 +18,7 @@ OUT := $(BUILD)/$(NAME)
 PYTEST_ARGS ?=
 
 .DELETE_ON_ERROR:
-.PHONY: example test bench venv clean FORCE
+.PHONY: example test fuzz-long bench venv clean FORCE
 .SECONDARY:
 
 venv: $(STAMP)
@@ -87,6 +88,11 @@ $(FIG)/compare/.done: $(OUT)/sim_feedforward.h5 $(OUT)/sim_feedback.h5
 
 test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+# The fuzz suites' long profile: ten times the cases of make test.
+FUZZ_LONG ?= 25000
+fuzz-long: $(STAMP)
+	TENSCLI_FUZZ_EXAMPLES=$(FUZZ_LONG) $(BIN)/python -m pytest -m fuzz $(PYTEST_ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py

@@ -214,16 +214,10 @@ def _shown(value: Any) -> str:
 def _accepted_range(loc: Loc, root_model: type[BaseModel]) -> str:
     """What a bounded number field accepts, e.g. ``in [1e-06, 10]`` or ``> 0``; "" if ``loc`` is no such field."""
     model = _model_at(loc[:-1], root_model)
-    if isinstance(loc[-1], str):  # a field of a record: its constraints are the field's
-        field = model.model_fields.get(loc[-1]) if model else None
-        metadata = field.metadata if field else []
-    else:  # an item of a list (a coordinate): the constraints of the item type, Annotated[float, Field(...)]
-        annotation: Any = root_model
-        for part in loc:
-            annotation = _unwrap(annotation, part) if annotation is not None else None
-        inner = typing.get_args(annotation)[1:] if typing.get_origin(annotation) is typing.Annotated else ()
-        metadata = [m for info in inner for m in getattr(info, "metadata", ())]
-    bounds = {key: getattr(m, key) for m in metadata for key in ("gt", "ge", "lt", "le") if hasattr(m, key)}
+    field = model.model_fields.get(loc[-1]) if model and isinstance(loc[-1], str) else None
+    if field is None:  # an item of a list: its type says its range itself (tenscli.model.base.bounded)
+        return ""
+    bounds = {key: getattr(m, key) for m in field.metadata for key in ("gt", "ge", "lt", "le") if hasattr(m, key)}
     low = f"({bounds['gt']:g}" if "gt" in bounds else f"[{bounds['ge']:g}" if "ge" in bounds else ""
     high = f"{bounds['lt']:g})" if "lt" in bounds else f"{bounds['le']:g}]" if "le" in bounds else ""
     if low and high:

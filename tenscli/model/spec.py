@@ -16,7 +16,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BeforeValidator, Field, model_validator
 
-from tenscli.model.base import DIRECTIONS, Direction, Strict as _Strict
+from tenscli.model.base import DIRECTIONS, Direction, Strict as _Strict, bounded
 from tenscli.formfind.spec import FormfindSpec
 from tenscli.plan.spec import PlanSpec
 
@@ -26,7 +26,7 @@ __all__ = ["DIRECTIONS", "Direction", "StructureSpec", "json_schema"]
 #: The largest coordinate magnitude [m]: a structure a thousand kilometres across is a unit error, and
 #: beyond it lengths and the coincidence tolerance (relative to the structure's size) lose their meaning.
 COORDINATE_MAX = 1e6
-Coordinate = Annotated[float, Field(ge=-COORDINATE_MAX, le=COORDINATE_MAX)]
+Coordinate = bounded(-COORDINATE_MAX, COORDINATE_MAX, "[m]")
 
 #: Cross-section radii [m]: a micrometre fibre to a 10 m column; beyond, the section is a typing error.
 RADIUS_MIN, RADIUS_MAX = 1e-6, 10.0

@@ -66,10 +66,14 @@ class PlanResult:
 def objective_scales(ctx: PlanContext) -> tuple[float, float, float]:
     s = ctx.structure
     n_e = s.n_tendons + s.n_bars
-    step = abs(ctx.plan.shape.step) if ctx.plan.shape is not None else 0.01 * ctx.length_scale
+    # a shape that moves less than 1e-6 of the mean bar length per step (step 0, 5e-324) is scaled as no shape,
+    # and a force scale below 1e-9 of the largest tendon force (alpha = 0): their squares would divide by zero
+    step = abs(ctx.plan.shape.step) if ctx.plan.shape is not None else 0.0
+    step = step if step >= 1e-6 * ctx.length_scale else 0.01 * ctx.length_scale
     s_L = s.n_tendons * step**2
-    s_dF = n_e * (ctx.delta_F if ctx.delta_F else float(np.max(s.min_tendon_force))) ** 2
-    s_F = n_e * float(np.max(ctx.tendon_max)) ** 2
+    F_max = float(np.max(ctx.tendon_max))
+    s_dF = n_e * max(ctx.delta_F if ctx.delta_F else float(np.max(s.min_tendon_force)), 1e-9 * F_max) ** 2
+    s_F = n_e * F_max**2
     return s_L, s_dF, s_F
 
 

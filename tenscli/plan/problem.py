@@ -19,7 +19,7 @@ inequalities (>= 0, each scaled to O(1))
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -140,7 +140,8 @@ class PlanContext:
         self.expressions: list[ShapeExpression] = []
         for i, text in enumerate(plan.shape_constraints):
             try:
-                self.expressions.append(compile_expression(text, n, dim))
+                expression = compile_expression(text, n, dim)
+                self.expressions.append(replace(expression, where=f"{'.'.join(map(str, loc_prefix))}.shape_constraints[{i}]"))
             except ExpressionError as exc:
                 raise StructureError(f"{'.'.join(map(str, loc_prefix))}.shape_constraints[{i}]: {exc}") from None
         self.tendon_labels = np.array([self.tendon_label(i) for i in range(s.n_tendons)], dtype=object)

@@ -10,14 +10,40 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from tenscli.model.base import Direction, PositiveFloat, Strict
+from tenscli.model.base import Direction, Strict, bounded
+
+#: The largest length a plan may give [m] (breakpoints, baseline, offsets, held values, mirror points,
+#: L_t,min): 1,000 km, far beyond any structure, so a larger number is a typo. Height and step are also
+#: bounded by the structure's size (:func:`tenscli.plan.check.check_plan`).
+MAX_LENGTH = 1e6
+#: The smallest L_t,min [m]: the planner scales the constraint (3.19) by 1 / L_t,min.
+MIN_TENDON_LENGTH = 1e-9
+#: Objective weights are 0 (the term is off) or within [MIN_WEIGHT, MAX_WEIGHT]; forces [N] and lengths [m]
+#: differ by about 1e6 at thesis size, so weights 1e12 apart cover every sensible trade-off.
+MIN_WEIGHT, MAX_WEIGHT = 1e-12, 1e12
+#: The largest force bound a plan may give [N] (Delta F): a million tonnes-force.
+MAX_FORCE = 1e10
+#: The largest bar condition-number bound (Section 3.1): 1e12 is singular to working precision.
+MAX_CONDITION = 1e12
+#: Height and step at most this many times the structure's size (the largest side of its nodes' bounding box),
+#: and the rising and falling parts of the curve at least MIN_CURVE_PART of it (A of Eq. 5.1 stays finite).
+MAX_SHAPE_SIZE, MIN_CURVE_PART = 10.0, 1e-6
+#: Delta F at least this fraction of the largest allowed tendon force kappa A_t sigma_yield (a smaller bound
+#: holds every force to rounding; :func:`tenscli.plan.check.check_plan`).
+MIN_FORCE_CHANGE = 1e-9
+
+
+Length = bounded(-MAX_LENGTH, MAX_LENGTH, "[m]")
+Weight = bounded(MIN_WEIGHT, MAX_WEIGHT, "", zero=True)
+NormalComponent = bounded(-MAX_LENGTH, MAX_LENGTH, "")
 
 
 class ShapeRow(Strict):
     """Nodes that follow the curve, each at ``curve(along) + offset`` in the across direction."""
 
     nodes: list[int] = Field(min_length=1, description="Nodes on this row, 1-based.")
-    offset: float = Field(0.0, description="Offset of the row from the curve in the across direction [m].")
+    offset: Length = Field(0.0, description="Offset of the row from the curve in the across direction [m]; "
+                           "within +-1e6 m.")
 
 
 class SecondOrderShape(Strict):
@@ -31,10 +57,14 @@ class SecondOrderShape(Strict):
     """
 
     kind: Literal["second_order"] = Field(description="Eq. (5.1).")
-    height: float = Field(description="h [m]: the rise of the curve (negative: a dip).")
-    breakpoints: tuple[float, float, float, float] = Field(description="x0, x1, x2, x3 at step 0 [m].")
-    step: float = Field(description="Delta x [m] added to every breakpoint per step (negative: right to left).")
-    baseline: float = Field(0.0, description="y0 [m].")
+    height: Length = Field(description="h [m]: the rise of the curve (negative: a dip); at most 10 times the "
+                           "structure's size (the largest side of its nodes' bounding box) in magnitude.")
+    breakpoints: tuple[Length, Length, Length, Length] = Field(
+        description="x0, x1, x2, x3 at step 0 [m], within +-1e6 m; x1 - x0 and x3 - x2 at least 1e-6 of the "
+                    "structure's size.")
+    step: Length = Field(description="Delta x [m] added to every breakpoint per step (negative: right to left); "
+                         "at most 10 times the structure's size in magnitude.")
+    baseline: Length = Field(0.0, description="y0 [m], within +-1e6 m.")
     along: Direction = Field("x", description="The coordinate the curve is a function of.")
     across: Direction = Field("y", description="The coordinate that follows the curve.")
     rows: list[ShapeRow] = Field(min_length=1, description="The nodes that follow the curve.")
@@ -54,7 +84,8 @@ class DesiredPosition(Strict):
 
     node: int = Field(description="Node, 1-based.")
     fixed: list[Direction] = Field(min_length=1, description="The coordinates held.")
-    value: list[float] | None = Field(None, description="Their values [m], one per entry of `fixed`; default: the initial position.")
+    value: list[Length] | None = Field(None, description="Their values [m], one per entry of `fixed`, within +-1e6 m; "
+                                       "default: the initial position.")
 
 
 class Mirror(Strict):
@@ -62,8 +93,9 @@ class Mirror(Strict):
 
     node: int = Field(description="Node whose coordinates stay variables, 1-based.")
     image: int = Field(description="Node placed at the mirror image, 1-based.")
-    point: list[float] = Field(description="A point on the mirror plane (line in 2-D) [m].")
-    normal: list[float] = Field(description="Normal of the mirror plane [-].")
+    point: list[Length] = Field(description="A point on the mirror plane (line in 2-D) [m], within +-1e6 m.")
+    normal: list[NormalComponent] = Field(description="Normal of the mirror plane [-], components within "
+                                                  "+-1e6, its length at least 1e-12.")
 
 
 #: The most steps a plan may have: each is a nonlinear programme (tens of milliseconds at thesis size), so
@@ -74,10 +106,12 @@ MAX_STEPS = 100_000
 class MaxForceChange(Strict):
     """Delta F of Eq. (3.15): give exactly one."""
 
-    absolute: float | None = Field(None, gt=0, description="Delta F [N].")
+    absolute: float | None = Field(None, gt=0, le=MAX_FORCE, description=f"Delta F [N], in (0, {MAX_FORCE:g}]; at "
+                                   f"least {MIN_FORCE_CHANGE:g} of the largest allowed tendon force kappa A_t sigma_yield.")
     fraction_of_max_tendon_force: float | None = Field(
         None, gt=0, le=1, description="Delta F as a fraction of the largest allowed tendon force kappa A_t sigma_yield "
-        "[-]; at most 1 (a tendon force stays between alpha and that force, so no change is larger)."
+        "[-]; at most 1 (a tendon force stays between alpha and that force, so no change is larger), at least "
+        f"{MIN_FORCE_CHANGE:g}."
     )
 
     @model_validator(mode="after")
@@ -90,10 +124,11 @@ class MaxForceChange(Strict):
 class Objective(Strict):
     """Weights of the objective terms, Section 3.4.2 (the thesis uses control effort alone)."""
 
-    control_effort: float = Field(1.0, ge=0, description="Weight of sum (L_t,k - L_t,k-1)^2, Eq. (3.20).")
-    manipulability: float = Field(0.0, ge=0, description="Weight of the sum of squared bar condition numbers.")
-    forces: float = Field(0.0, ge=0, description="Weight of sum F*^2 (all elements).")
-    force_changes: float = Field(0.0, ge=0, description="Weight of sum (F*_k - F*_k-1)^2.")
+    control_effort: Weight = Field(1.0, description="Weight of sum (L_t,k - L_t,k-1)^2, Eq. (3.20) [1/m^2]; "
+                                   f"0 (off) or in [{MIN_WEIGHT:g}, {MAX_WEIGHT:g}], as every weight.")
+    manipulability: Weight = Field(0.0, description="Weight of the sum of squared bar condition numbers [-].")
+    forces: Weight = Field(0.0, description="Weight of sum F*^2 (all elements) [1/N^2].")
+    force_changes: Weight = Field(0.0, description="Weight of sum (F*_k - F*_k-1)^2 [1/N^2].")
 
     @model_validator(mode="after")
     def _something(self) -> Objective:
@@ -105,10 +140,12 @@ class Objective(Strict):
 class PlanConstraints(Strict):
     """Constraint parameters of Section 3.4.4 (integrity, limits and bar lengths always apply)."""
 
-    min_tendon_length: PositiveFloat = Field(description="L_t,min of Eq. (3.19) [m].")
+    min_tendon_length: float = Field(ge=MIN_TENDON_LENGTH, le=MAX_LENGTH, description="L_t,min of Eq. (3.19) [m], "
+                                     f"in [{MIN_TENDON_LENGTH:g}, {MAX_LENGTH:g}].")
     max_force_change: MaxForceChange | None = Field(None, description="Delta F of Eq. (3.15); omitted: no limit.")
     max_condition_number: float | None = Field(
-        None, gt=1, description="Upper bound on each bar's condition number (Section 3.1); omitted: monitored only."
+        None, gt=1, le=MAX_CONDITION, description=f"Upper bound on each bar's condition number (Section 3.1), in "
+        f"(1, {MAX_CONDITION:g}]; omitted: monitored only."
     )
     condition_bars: list[int] | None = Field(None, description="Bars the bound applies to, 1-based; default all.")
     collision: bool | None = Field(None, description="Collision constraint (Section 3.2); default: the structure's checks.collision.")

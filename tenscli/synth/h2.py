@@ -86,11 +86,14 @@ def _care(A, B, Q, R, S):
     """
     from slycot import sb02md, sb02mt
 
-    Ri_St = np.linalg.solve(R, S.T)
-    A_s, Q_s = A - B @ Ri_St, Q - S @ Ri_St
+    with np.errstate(all="ignore"):  # an overflow is refused just below, not printed
+        Ri_St = np.linalg.solve(R, S.T)
+        A_s, Q_s = A - B @ Ri_St, Q - S @ Ri_St
     for name, M in (("Q", Q_s), ("R", R)):
-        if not ((M - M.T) < np.finfo(float).eps).all():
+        if not (np.all(np.isfinite(M)) and ((M - M.T) < np.finfo(float).eps).all()):
             raise InfeasibleError(f"the H2 Riccati weight {name} is not symmetric and finite: check the synth file's gains")
+    if not np.all(np.isfinite(A_s)):
+        raise InfeasibleError("the H2 Riccati matrix A - B R^-1 S^T is not finite: check the synth file's gains")
     n, m = A_s.shape[0], B.shape[1]
     G = sb02mt(n, m, np.array(B), np.array(R))[-1]
     try:
@@ -135,8 +138,10 @@ def h2_controller(P: AugmentedPlant, scaling: np.ndarray, *, label: str = "the o
     C1, C2 = P.C1 * scaling[None, :], P.C2 * scaling[None, :]
     R1, R2 = P.D12.T @ P.D12, P.D21 @ P.D21.T
     try:
-        X = _care(A, B2, C1.T @ C1, R1, C1.T @ P.D12)
-        Y = _care(A.T, C2.T, B1 @ B1.T, R2, B1 @ P.D21.T)
+        with np.errstate(over="ignore", invalid="ignore"):  # non-finite weights are refused by _care
+            weights_x, weights_y = (C1.T @ C1, R1, C1.T @ P.D12), (B1 @ B1.T, R2, B1 @ P.D21.T)
+        X = _care(A, B2, *weights_x)
+        Y = _care(A.T, C2.T, *weights_y)
     except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
         raise InfeasibleError(f"{label}: the H2 Riccati equations have no stabilising solution ({' '.join(str(exc).split())}); "
                               "check the weighting filters") from None

@@ -5,23 +5,38 @@ Every filter is first order, ``W(s) = (hf_gain s + dc_gain w_c) / (s + w_c)`` wi
 high-pass ``dc_gain = 0``. The same filter weights every channel of its signal.
 Gains are in the units of the weighted signal's inverse (the objectives are
 made dimensionless): positions and rest lengths in m, forces in N.
+
+Every gain is 0 or in [1e-12, 1e12] and every corner frequency in [1e-6, 1e9] Hz: beyond
+these the Riccati equations of the design are singular to working precision (a weight 1e24
+times another), or a filter is faster than any sampled signal; the validation says so.
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, NonNegativeFloat, NonNegativeInt, PositiveInt, model_validator
+from pydantic import Field, NonNegativeFloat, NonNegativeInt, field_validator, model_validator
 
-from tenscli.model.base import PositiveFloat, Strict
+from tenscli.model.base import Strict, bounded
+
+#: A filter gain is 0 (no direct or no static term) or within [MIN_GAIN, MAX_GAIN] (module docstring).
+MIN_GAIN, MAX_GAIN = 1e-12, 1e12
+#: Corner frequencies and frequency grids within [MIN_HZ, MAX_HZ] [Hz].
+MIN_HZ, MAX_HZ = 1e-6, 1e9
+Gain = bounded(MIN_GAIN, MAX_GAIN, "", zero=True)
+Hertz = bounded(MIN_HZ, MAX_HZ, "Hz")
+DampingFactor = bounded(1e-3, 1e3, "")
+#: The most frequencies of a stored response grid, and the most states asked of an order reduction.
+MAX_FREQUENCIES, MAX_ORDER = 10_000, 1_000_000
 
 
 class Filter(Strict):
     """A first-order weighting filter ``(hf_gain s + dc_gain w_c) / (s + w_c)``."""
 
-    dc_gain: NonNegativeFloat = Field(description="Gain at s = 0.")
-    hf_gain: NonNegativeFloat = Field(0.0, description="Gain at s -> infinity (0: strictly proper low-pass).")
-    corner_hz: PositiveFloat = Field(description="Corner frequency w_c / 2 pi [Hz].")
+    dc_gain: Gain = Field(description=f"Gain at s = 0: 0 or in [{MIN_GAIN:g}, {MAX_GAIN:g}].")
+    hf_gain: Gain = Field(0.0, description=f"Gain at s -> infinity (0: strictly proper low-pass): 0 or in "
+                          f"[{MIN_GAIN:g}, {MAX_GAIN:g}].")
+    corner_hz: Hertz = Field(description=f"Corner frequency w_c / 2 pi [Hz], in [{MIN_HZ:g}, {MAX_HZ:g}].")
 
 
 def lowpass(gain: float, corner_hz: float) -> Filter:
@@ -61,10 +76,10 @@ class PlantReduction(Strict):
 
     method: Literal["none", "modal"] = Field("none", description="none: the design sees the whole linear model "
                                              "(the thesis); modal: only its slowest modes, the rest as a static term.")
-    modes: PositiveInt | None = Field(None, description="modal: plant states kept (a complex pair counts twice, and "
-                                      "is never split).")
-    max_frequency_hz: PositiveFloat | None = Field(None, description="modal: keep the modes below this frequency "
-                                                   "at the first operating point [Hz].")
+    modes: int | None = Field(None, ge=1, le=MAX_ORDER, description="modal: plant states kept (a complex pair counts "
+                              "twice, and is never split).")
+    max_frequency_hz: Hertz | None = Field(None, description="modal: keep the modes below this frequency "
+                                           f"at the first operating point [Hz], in [{MIN_HZ:g}, {MAX_HZ:g}].")
 
     @model_validator(mode="after")
     def _one_size(self) -> PlantReduction:
@@ -84,8 +99,8 @@ class Robustness(Strict):
                                              "their axial stiffness E A / L_t0 and the rest-length input scale with it, "
                                              "the prestress is held.")
     bar_mass: NonNegativeFloat = Field(0.1, lt=1.0, description="Relative change of the bar masses, +- (M scales).")
-    damping: tuple[PositiveFloat, PositiveFloat] = Field((0.5, 2.0), description="Factors on the tendon damping, "
-                                                         "lowest and highest (C scales).")
+    damping: tuple[DampingFactor, DampingFactor] = Field(
+        (0.5, 2.0), description="Factors on the tendon damping, lowest and highest (C scales), each in [0.001, 1000].")
 
     @model_validator(mode="after")
     def _ordered(self) -> Robustness:
@@ -119,9 +134,21 @@ class SynthSpec(Strict):
     reduction: Literal["none", "minimal", "balanced"] = Field(
         "minimal", description="Controller order reduction for analysis and export: minimal realisation "
                                "(pole-zero cancellation, as the thesis) or balanced truncation.")
-    balanced_order: int | None = Field(None, gt=0, description="Order kept by balanced truncation (default: states above 1e-8 of the largest HSV).")
+    balanced_order: int | None = Field(None, gt=0, le=MAX_ORDER, description="Order kept by balanced truncation "
+                                       "(default: states above 1e-8 of the largest HSV).")
     checks: Checks = Field(Checks(), description="Interpolated-loop and robustness analyses (default: none).")
     response_points: list[int] | None = Field(
         None, description="Operating points (0-based) whose frequency responses S, T, PS are stored (default: first, middle, last).")
-    frequencies_hz: tuple[PositiveFloat, PositiveFloat, int] = Field(
-        (1.0, 1e4, 200), description="Frequency grid of the stored responses: from, to [Hz], points (log-spaced).")
+    frequencies_hz: tuple[Hertz, Hertz, int] = Field(
+        (1.0, 1e4, 200), description=f"Frequency grid of the stored responses: from, to [Hz] (each in [{MIN_HZ:g}, "
+                                     f"{MAX_HZ:g}], from below to), points (log-spaced, 2 to {MAX_FREQUENCIES:,}).")
+
+    @field_validator("frequencies_hz")
+    @classmethod
+    def _grid(cls, grid: tuple[float, float, int]) -> tuple[float, float, int]:
+        f0, f1, n = grid
+        if not f0 < f1:
+            raise ValueError(f"'from' must be below 'to' (got {f0:g}, {f1:g} Hz)")
+        if not 2 <= n <= MAX_FREQUENCIES:
+            raise ValueError(f"points must be in [2, {MAX_FREQUENCIES}] (got {n})")
+        return grid

@@ -6,8 +6,11 @@ Hypothesis mutates the shipped structure files, as trees (a value replaced by on
 absurd values, a key removed, a list emptied or nested) and as text (a cut, a character inserted or
 a line duplicated), and runs the command in-process through the same Typer app the console script
 runs. Every answer must be one of the documented exits with at most one line on stderr, a line
-that starts ``tenscli: error:``; an unhandled exception (a traceback) fails the test. The case
-counts are set by ``TENSCLI_FUZZ_EXAMPLES`` (default 2,500 per test, 5,000 in all).
+that starts ``tenscli: error:``; an unhandled exception (a traceback) fails the test, and so does a case
+that takes longer than :data:`CASE_BOUND`, leaves a file beside its input (statics writes its artifact
+with ``-o``: only on exit 0 or 4) or a temporary file. The case
+counts are set by ``TENSCLI_FUZZ_EXAMPLES`` (default 2,500 per test, 5,000 in all). A Python warning
+(numpy's overflow or invalid value, which the console script would print) fails the case too.
 """
 
 from __future__ import annotations
@@ -22,7 +25,10 @@ hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
 
 from tests.conftest import STRUCTURES  # noqa: E402
+from tests.fuzz.inprocess import run as _run, run_recording_warnings  # noqa: E402
 
+#: A Python warning (numpy's overflow, invalid value) is a failure: it would leak above the one error line.
+pytestmark = [pytest.mark.fuzz, pytest.mark.filterwarnings("error")]
 EXAMPLES = int(os.environ.get("TENSCLI_FUZZ_EXAMPLES", "2500"))
 SOURCES = {name: (STRUCTURES / f"{name}.yaml").read_text() for name in ("thesis2d", "prism3d", "cross2d")}
 TREES = {name: yaml.safe_load(text) for name, text in SOURCES.items()}
@@ -105,39 +111,30 @@ def text_mutations(draw) -> str:
     return text
 
 
-def _run(args: list[str]) -> tuple[int, str]:
-    """The command in-process, as the console script runs it (Typer app, standalone mode off)."""
-    import contextlib
-    import io
-
-    from tenscli.cli import main
-
-    err = io.StringIO()
-    import sys
-
-    argv = sys.argv
-    sys.argv = ["tenscli", *args]
-    try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            main()
-        code = 0
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    finally:
-        sys.argv = argv
-    return code, err.getvalue()
+#: The bound of one case [s]: the audit's hangs ran for minutes; the slowest case here takes about a second.
+CASE_BOUND = 30.0
 
 
 def _check(command: str, text: str, tmp_path: Path, allowed: set[int]) -> None:
-    path = tmp_path / "fuzzed.yaml"
+    import time
+
+    path, out = tmp_path / "fuzzed.yaml", tmp_path / "statics.h5"
     path.write_text(text, encoding="utf-8", errors="surrogateescape")
-    args = [command, str(path)] + (["-q"] if command == "statics" else [])
+    args = [command, str(path)] + (["-q", "-o", str(out)] if command == "statics" else [])
+    start = time.monotonic()
     code, err = _run(args)
+    took = time.monotonic() - start
     lines = err.strip().splitlines()
     assert code in allowed, (code, err, text[:400])
     assert len(lines) <= 1 and all(line.startswith("tenscli: error: ") for line in lines), (err, text[:400])
     if code == 2:
         assert lines, "exit 2 without a message"
+    assert took < CASE_BOUND, (took, text[:400])
+    # an artifact only where the command succeeded or found a limit violated (exit 4), and no temporary file
+    assert out.exists() == (command == "statics" and code in (0, 4)), (code, err, text[:400])
+    left = sorted(p.name for p in tmp_path.iterdir() if p.name not in ("fuzzed.yaml", "statics.h5"))
+    assert not left, left
+    out.unlink(missing_ok=True)
 
 
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
@@ -220,12 +217,7 @@ def ntrt_mutations(draw) -> str:
 
 def _import(path, out) -> tuple[int, str]:
     """``tenscli import`` in-process, and what reached stderr; a Python warning would print lines of its own."""
-    import warnings
-
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        code, err = _run(["import", str(path), "-o", str(out), "-q"])
-    return code, err + "".join(f"{w.category.__name__}: {w.message}\n" for w in caught)
+    return run_recording_warnings(["import", str(path), "-o", str(out), "-q"])
 
 
 @settings(FUZZ, max_examples=IMPORT_EXAMPLES)

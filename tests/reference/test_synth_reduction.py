@@ -83,7 +83,7 @@ def test_synth_with_a_reduced_plant_reports_the_check_on_the_whole_model(thesis_
 
 
 @pytest.mark.parametrize("text, message", [
-    ("{method: modal, modes: 0}", "plant_reduction.modes: Input should be greater than 0"),
+    ("{method: modal, modes: 0}", "plant_reduction.modes: must be in [1, 1e+06] (got 0)"),
     ("{method: modal}", "method modal needs exactly one of 'modes' and 'max_frequency_hz'"),
     ("{method: none, modes: 4}", "'modes' and 'max_frequency_hz' need method: modal"),
     ("{method: modal, modes: 30}", "plant_reduction.modes: 30 states kept of a plant of 30: nothing to reduce"),

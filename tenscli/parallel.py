@@ -36,8 +36,9 @@ def map_points(function: Callable[[Any], Any], tasks: Sequence[Any], *, workers:
             if progress:
                 progress(len(results), len(tasks))
         return results
-    pool = multiprocessing.get_context().Pool(workers, initializer=_worker_start,
-                                              initargs=(os.getpid(), initializer, initargs))
+    context = multiprocessing.get_context()
+    parent = os.getpid() if context.get_start_method() == "fork" else None  # a forkserver's child is not ours
+    pool = context.Pool(workers, initializer=_worker_start, initargs=(parent, initializer, initargs))
     try:
         for result in pool.imap(function, tasks, chunksize=-(-len(tasks) // workers)):
             results.append(result)
@@ -52,14 +53,17 @@ def map_points(function: Callable[[Any], Any], tasks: Sequence[Any], *, workers:
     return results
 
 
-def _worker_start(parent: int, initializer: Callable[..., None], initargs: tuple) -> None:
+def _worker_start(parent: int | None, initializer: Callable[..., None], initargs: tuple) -> None:
     """In a worker: default signal handling (the parent reports interrupts), a SIGTERM when the parent
-    process ``parent`` dies (a SIGKILLed command takes its workers with it), then the per-run state."""
+    process ``parent`` dies (a SIGKILLed command takes its workers with it; None: the workers are not
+    forked by the command, as under the forkserver start method, and are left to the pool), then the
+    per-run state."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _die_with_parent(parent)
+    if parent is not None:
+        _die_with_parent(parent)
     initializer(*initargs)
 
 

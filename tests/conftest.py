@@ -37,6 +37,16 @@ def run_cli(*args: str, cwd: Path | None = None, stdin: Path | None = None) -> s
         )
 
 
+def one_error_line(result: subprocess.CompletedProcess, code: int | None = None) -> str:
+    """The one stderr line of a refused command (``tenscli: error: ...``, no traceback, no warning), checked to
+    come with exit ``code`` (None: any)."""
+    lines = result.stderr.strip().splitlines()
+    assert code is None or result.returncode == code, (result.returncode, result.stderr)
+    assert len(lines) == 1 and lines[0].startswith("tenscli: error: "), result.stderr
+    assert "Traceback" not in result.stderr and "Warning" not in result.stderr, result.stderr
+    return lines[0]
+
+
 @pytest.fixture(scope="session")
 def thesis2d():
     return load("thesis2d")

@@ -18,8 +18,8 @@ from tenscli.model.base import Direction, Strict, bounded
 MAX_LENGTH = 1e6
 #: The smallest L_t,min [m]: the planner scales the constraint (3.19) by 1 / L_t,min.
 MIN_TENDON_LENGTH = 1e-9
-#: Objective weights are 0 (the term is off) or within [MIN_WEIGHT, MAX_WEIGHT]; forces [N] and lengths [m]
-#: differ by about 1e6 at thesis size, so weights 1e12 apart cover every sensible trade-off.
+#: Objective weights are 0 (the term is off) or within [MIN_WEIGHT, MAX_WEIGHT]: the terms are scaled to
+#: order 1 (tenscli.plan.points.objective_scales), so weights 1e12 apart cover every sensible trade-off.
 MIN_WEIGHT, MAX_WEIGHT = 1e-12, 1e12
 #: The largest force bound a plan may give [N] (Delta F): a million tonnes-force.
 MAX_FORCE = 1e10
@@ -109,7 +109,7 @@ class MaxForceChange(Strict):
     absolute: float | None = Field(None, gt=0, le=MAX_FORCE, description=f"Delta F [N], in (0, {MAX_FORCE:g}]; at "
                                    f"least {MIN_FORCE_CHANGE:g} of the largest allowed tendon force kappa A_t sigma_yield.")
     fraction_of_max_tendon_force: float | None = Field(
-        None, gt=0, le=1, description="Delta F as a fraction of the largest allowed tendon force kappa A_t sigma_yield "
+        None, ge=MIN_FORCE_CHANGE, le=1, description="Delta F as a fraction of the largest allowed tendon force kappa A_t sigma_yield "
         "[-]; at most 1 (a tendon force stays between alpha and that force, so no change is larger), at least "
         f"{MIN_FORCE_CHANGE:g}."
     )
@@ -124,11 +124,12 @@ class MaxForceChange(Strict):
 class Objective(Strict):
     """Weights of the objective terms, Section 3.4.2 (the thesis uses control effort alone)."""
 
-    control_effort: Weight = Field(1.0, description="Weight of sum (L_t,k - L_t,k-1)^2, Eq. (3.20) [1/m^2]; "
+    control_effort: Weight = Field(1.0, description="Weight of sum (L_t,k - L_t,k-1)^2, Eq. (3.20) [-] (each "
+                                   "term is divided by its scale, tenscli.plan.points.objective_scales); "
                                    f"0 (off) or in [{MIN_WEIGHT:g}, {MAX_WEIGHT:g}], as every weight.")
     manipulability: Weight = Field(0.0, description="Weight of the sum of squared bar condition numbers [-].")
-    forces: Weight = Field(0.0, description="Weight of sum F*^2 (all elements) [1/N^2].")
-    force_changes: Weight = Field(0.0, description="Weight of sum (F*_k - F*_k-1)^2 [1/N^2].")
+    forces: Weight = Field(0.0, description="Weight of sum F*^2 (all elements) [-].")
+    force_changes: Weight = Field(0.0, description="Weight of sum (F*_k - F*_k-1)^2 [-].")
 
     @model_validator(mode="after")
     def _something(self) -> Objective:

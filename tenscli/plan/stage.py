@@ -63,9 +63,13 @@ def plan_margins(result: PlanResult) -> dict[str, np.ndarray]:
         change = np.vstack([np.zeros((1, F.shape[1])), np.abs(np.diff(F, axis=0))])
         margins["force_change"] = ctx.delta_F - change
     if ctx.max_condition is not None:
-        margins["condition_number"] = ctx.max_condition - _stack(pts, lambda p: p.condition[ctx.condition_bars])
+        # a singular bar (condition number inf) is the most negative finite margin
+        margins["condition_number"] = np.nan_to_num(ctx.max_condition - _stack(pts, lambda p: p.condition[ctx.condition_bars]),
+                                                    neginf=-np.finfo(float).max)
     if ctx.collision:
-        margins["collision"] = _stack(pts, lambda p: collisions(p.P, s.elements, ctx.radii).min_clearance)
+        # no pair to check (every pair shares a node): no clearance, and no infinite margin in the artifact
+        margins["collision"] = _stack(pts, lambda p: np.nan_to_num(collisions(p.P, s.elements, ctx.radii).min_clearance,
+                                                                   posinf=np.finfo(float).max))
     return margins
 
 

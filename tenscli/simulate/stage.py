@@ -104,6 +104,8 @@ def simulate_plan(
     if scheduling not in SCHEDULINGS:
         raise ArtifactError(f"--scheduling: expected one of {', '.join(repr(s) for s in SCHEDULINGS)}, got {scheduling!r}")
     _check_bounds(t_traj=t_traj, t_end=t_end, sample_rate=sample_rate, noise=noise, friction=friction, rtol=rtol, atol=atol)
+    if max_wall_time is not None and not (np.isfinite(max_wall_time) and max_wall_time > 0):
+        raise ArtifactError(f"--max-wall-time: expected a finite positive number of seconds, got {max_wall_time:g}")
     if int(plan.attrs.get("complete", 0)) != 1:
         raise ArtifactError(f"{plan.path}: a partial plan (failed at step {plan.attrs.get('failed_step')}); re-plan first")
     structure = plan.structure()

@@ -263,12 +263,17 @@ def statics_datasets(report: StaticsReport) -> dict:
     for case, sol in report.solutions.items():
         eq = CASE_EQUATIONS[case]
         feasible = {"feasible": int(sol.feasible), "status": sol.status, "message": sol.message}
-        out[f"statics/{case}/tendon_forces"] = Dataset(sol.tendon_forces, "N", f"tendon forces F_t* ({eq}); NaN if infeasible", feasible)
-        out[f"statics/{case}/bar_forces"] = Dataset(sol.bar_forces, "N", f"bar forces F_b* ({eq}), negative in compression")
-        out[f"statics/{case}/reactions"] = Dataset(sol.reactions, "N", "support reactions, zero in free directions")
+
+        def solved(values):  # an infeasible case (the other may hold) has no solution: zeros, never NaN
+            return np.asarray(values, float) if sol.feasible else np.zeros(np.shape(values))
+
+        out[f"statics/{case}/tendon_forces"] = Dataset(solved(sol.tendon_forces), "N",
+                                                       f"tendon forces F_t* ({eq}); 0 if infeasible (attribute feasible)", feasible)
+        out[f"statics/{case}/bar_forces"] = Dataset(solved(sol.bar_forces), "N", f"bar forces F_b* ({eq}), negative in compression")
+        out[f"statics/{case}/reactions"] = Dataset(solved(sol.reactions), "N", "support reactions, zero in free directions")
         out[f"statics/{case}/active"] = Dataset(sol.active.astype(np.int8), "1", "1 where a tendon force equals alpha")
-        out[f"statics/{case}/bound_multipliers"] = Dataset(sol.bound_multipliers, "1", "KKT multipliers of F_t* >= alpha (scaled objective units)")
-        out[f"statics/{case}/equilibrium_residual"] = Dataset(sol.equilibrium_residual, "1", "max nodal force imbalance / largest force")
+        out[f"statics/{case}/bound_multipliers"] = Dataset(solved(sol.bound_multipliers), "1", "KKT multipliers of F_t* >= alpha (scaled objective units)")
+        out[f"statics/{case}/equilibrium_residual"] = Dataset(solved(sol.equilibrium_residual), "1", "max nodal force imbalance / largest force")
     if report.feasible:
         out["rest_lengths"] = Dataset(report.rest_lengths, "m", "tendon rest lengths L_t0, Eq. (3.21), from the gravity case")
         f = report.forces

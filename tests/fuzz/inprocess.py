@@ -8,18 +8,26 @@ printing them, so without it a leaking ``RuntimeWarning`` would go unseen).
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import io
 import sys
 import warnings
 
 
+#: A case still running after this many seconds is a hang: the test process dumps every thread's stack and
+#: exits (the per-case bound of the fuzz tests can only be checked after a case returns).
+HANG_BOUND = 120.0
+
+
 def run(args: list[str]) -> tuple[int, str]:
-    """The command in-process, as the console script runs it (Typer app, standalone mode off)."""
+    """The command in-process, as the console script runs it (Typer app, standalone mode off), under the
+    :data:`HANG_BOUND` watchdog."""
     from tenscli.cli import main
 
     err = io.StringIO()
     argv = sys.argv
     sys.argv = ["tenscli", *args]
+    faulthandler.dump_traceback_later(HANG_BOUND, exit=True, file=sys.__stderr__)
     try:
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
             main()
@@ -27,6 +35,7 @@ def run(args: list[str]) -> tuple[int, str]:
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     finally:
+        faulthandler.cancel_dump_traceback_later()
         sys.argv = argv
     return code, err.getvalue()
 

@@ -16,15 +16,9 @@ import sys
 import pytest
 import yaml
 
-from tests.conftest import STRUCTURES, run_cli
+from tests.conftest import STRUCTURES, one_error_line, run_cli
 
 THESIS = (STRUCTURES / "thesis2d.yaml").read_text()
-
-
-def _one_line(result, code: int) -> str:
-    lines = result.stderr.strip().splitlines()
-    assert result.returncode == code and len(lines) == 1 and lines[0].startswith("tenscli: error:"), result.stderr
-    return lines[0]
 
 
 def _statics(tmp_path, text: str, code: int, timeout: float = 300) -> str:
@@ -33,13 +27,13 @@ def _statics(tmp_path, text: str, code: int, timeout: float = 300) -> str:
     path.write_text(text)
     result = subprocess.run([sys.executable, "-m", "tenscli", "statics", str(path), "-o", str(out), "-q"],
                             capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
-    line = _one_line(result, code)
+    line = one_error_line(result, code)
     assert out.exists() == (code == 4) and not list(tmp_path.glob(".*tmp-*"))  # exit 4 writes the artifact
     return line
 
 
 @pytest.mark.parametrize("where", ["tendons", "nodes", "description"])
-def test_deeply_nested_yaml_is_one_line(tmp_path, where):
+def test_deeply_nested_yaml_isone_error_line(tmp_path, where):
     # [[[[...]]]] 5,000 levels deep ended in RecursionError
     data = yaml.safe_load(THESIS)
     data[where] = "NESTED"
@@ -58,7 +52,7 @@ def test_a_4_mb_structure_file_is_answered_within_a_minute(tmp_path):
 
 
 @pytest.mark.parametrize("value, words", [("18446744073709551617", "an integer of 20 digits (at most 18)"),
-                                          ("1844674407370955", "fraction_of_max_tendon_force: must be in (0, 1]")])
+                                          ("1844674407370955", "fraction_of_max_tendon_force: must be in [1e-09, 1]")])
 def test_a_huge_fraction_names_the_limit(tmp_path, value, words):
     # 2**64 + 1 as max_force_change.fraction_of_max_tendon_force hung the planner
     text = re.sub(r"fraction_of_max_tendon_force: [0-9.e-]+", f"fraction_of_max_tendon_force: {value}", THESIS, count=1)
@@ -132,6 +126,44 @@ def test_hundreds_of_collisions_are_one_short_line(tmp_path):
 def test_noise_at_a_gigahertz_is_refused_before_allocating(thesis_plan, tmp_path):
     # --noise 1e-7@1e9 exhausted the memory and was killed after 50 s
     result = run_cli("simulate", thesis_plan, "-o", tmp_path / "sim.h5", "--noise", "1e-7@1e9")
-    line = _one_line(result, 2)
+    line = one_error_line(result, 2)
     assert "--noise" in line and "knots" in line, line
     assert not (tmp_path / "sim.h5").exists()
+
+
+HANGING_BAR = """\
+name: hang2d
+dimension: 2
+nodes: [[0.0, 0.0], [1.0, 0.0], [0.5, -0.5], [0.5, -1.0]]
+tendons: [[1, 3], [2, 3]]
+bars: [[1, 2], [3, 4]]
+materials:
+  steel: {density: 7801, youngs_modulus: 2.07e11, yield_stress: 4.0e8, damping: 12}
+bar_sections:
+  tube: {outer_radius: 10.0e-3, inner_radius: 7.0e-3}
+tendon_sections:
+  wire: {radius: 1.0e-3}
+supports: [{node: 1, fixed: [x, y]}, {node: 2, fixed: [x, y]}, {node: 4, fixed: [x]}]
+gravity: [0.0, -9.81]
+integrity:
+  min_tendon_force: {absolute: 0.5}
+checks:
+  collision: false
+"""
+
+
+def test_a_case_infeasible_only_without_gravity_writes_a_finite_artifact(tmp_path):
+    # a bar hung from two tendons: its weight tensions them (feasible), without gravity nothing does
+    # (no self-stress); that case's forces were NaN, which the writer now refuses (exit 1)
+    import h5py
+    import numpy as np
+
+    path, out = tmp_path / "hang.yaml", tmp_path / "statics.h5"
+    path.write_text(HANGING_BAR)
+    result = run_cli("statics", path, "-o", out, "-q")
+    assert result.returncode == 0, result.stderr
+    with h5py.File(out, "r") as f:
+        assert f["statics/gravity/tendon_forces"].attrs["feasible"] == 1
+        assert f["statics/no_gravity/tendon_forces"].attrs["feasible"] == 0
+        assert np.all(f["statics/no_gravity/tendon_forces"][()] == 0.0)
+        assert np.all(f["statics/gravity/tendon_forces"][()] >= 0.5)  # alpha

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.conftest import STRUCTURES, run_cli
+from tests.conftest import STRUCTURES, one_error_line, run_cli
 
 THESIS = STRUCTURES / "thesis2d.yaml"
 PLAN = {**yaml.safe_load(THESIS.read_text())["plan"], "steps": 2}
@@ -31,13 +31,6 @@ def _with(tree: dict, path: tuple, value) -> dict:
         node = node[key]
     node[path[-1]] = value
     return out
-
-
-def _one_line(result) -> str:
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("tenscli: error: "), result.stderr
-    assert "Traceback" not in result.stderr and "Warning" not in result.stderr
-    return lines[0]
 
 
 def _plan(tmp_path: Path, plan: dict):
@@ -73,7 +66,7 @@ PLAN_CASES = {
 def test_an_absurd_plan_number_is_refused_with_its_range(tmp_path, path, value, message):
     result, out = _plan(tmp_path, _with(PLAN, path, value))
     assert result.returncode == 2, result.stderr
-    assert message in _one_line(result)
+    assert message in one_error_line(result)
     assert not out.exists()
 
 
@@ -94,7 +87,7 @@ EXPRESSIONS = {
 def test_a_non_real_shape_constraint_is_refused_naming_it(tmp_path, expression, message):
     result, out = _plan(tmp_path, {**PLAN, "shape_constraints": [expression]})
     assert result.returncode == 2, result.stderr
-    line = _one_line(result)
+    line = one_error_line(result)
     assert "shape_constraints[0]" in line and message in line, line
     assert not out.exists()
 
@@ -103,7 +96,7 @@ def test_a_shape_constraint_undefined_where_the_planner_looks_is_refused_naming_
     # real at some positions only: sqrt of a negative number at the shape of step 1 (x3 is about 0.5 m)
     result, out = _plan(tmp_path, {**PLAN, "shape_constraints": ["y3 = sqrt(x3 - 10)"]})
     assert result.returncode == 2, result.stderr
-    line = _one_line(result)
+    line = one_error_line(result)
     assert "shape_constraints[0]" in line and "'y3 = sqrt(x3 - 10)' is not a real finite number at step 1" in line
     assert "its value is nan" in line
     assert not out.exists()
@@ -147,7 +140,7 @@ def test_an_absurd_synth_number_is_refused_with_its_range(tmp_path, linear, path
     synth.write_text(yaml.safe_dump(_with(SYNTH, path, value), sort_keys=False))
     result = run_cli("synth", linear, synth, "-o", out, "-q")
     assert result.returncode == 2, result.stderr
-    assert message in _one_line(result)
+    assert message in one_error_line(result)
     assert not out.exists()
 
 

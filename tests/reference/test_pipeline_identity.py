@@ -12,7 +12,8 @@ interval datasets; no other dataset changed), and when the closed-loop kernel's 
 letting the compiler reassociate them (issue 16: the feedback simulation was other bits on an AVX-512
 machine than on AVX2 ones; now the same on every machine, checked with ``NUMBA_CPU_NAME=generic``,
 ``haswell`` and the host; ``sim_feedback`` changed by rounding, its positions by 8e-11 m), and when the simulations' ``rest_lengths``
-and interval ``end`` descriptions were corrected (the commanded rest lengths; the event time).
+and interval ``end`` descriptions were corrected (the commanded rest lengths; the event time), and the
+statics tendon forces' (an infeasible case stores zeros, not NaN).
 A digest covers a dataset's dtype, shape,
 bytes, unit and description; the root attributes are left out but for the
 validated structure (paths and upstream file hashes differ between runs in

@@ -1,4 +1,4 @@
-# expect: fraction_of_max_tendon_force: must be in (0, 1] (got 1844674407370955)
+# expect: fraction_of_max_tendon_force: must be in [1e-09, 1] (got 1844674407370955)
 name: thesis2d
 description: 'Appendix A of the thesis: 6 bars, 22 tendons, 12 nodes. Node 2 fixed
   in x and y, node 1 in x (Section 5.1.1). Nodes 11 and 12 are held in x by the planner''s

@@ -34,7 +34,7 @@ MAX_LENGTH = 2000
 MAX_NODES = 400
 MAX_EXPONENT = 100
 #: Function calls nested deeper than this are refused: SymPy's derivative of ``asin(asin(...(x3)))`` grows with
-#: the square of the depth (0.4 s at 40 levels, seconds beyond), and no shape needs more.
+#: the square of the depth, and no shape needs more.
 MAX_CALL_DEPTH = 16
 #: The largest magnitude of a number (or a part without variables) in an expression: the numbers are lengths
 #: [m] and factors, and a constraint such as ``x7 = -1e308`` sends the planner's nodes beyond double precision.

@@ -13,8 +13,7 @@ Every case must end within :data:`SECONDS` with a documented exit; on failure ex
 feasible prefix marked ``complete = 0``, by design); no traceback, no Python warning (recorded and
 counted as stderr lines), no temp file, no non-finite number in what is written. The case counts
 scale with ``TENSCLI_FUZZ_EXAMPLES`` (default 2,500: 312 plan files, 62 synth files, 833 expressions
-compiled and 50 planned; about 45 s on this project's 2-core machine); ``make fuzz-long`` runs ten times as
-many.
+compiled and 50 planned); ``make fuzz-long`` runs ten times as many.
 """
 
 from __future__ import annotations
